@@ -1,0 +1,149 @@
+"""Typed, validated options: the building block of the ``.ini`` schema.
+
+Every option of every section is declared once, as an :class:`Option`, next to the code
+that uses it (a strategy declares its ``[ALGO]`` options, a task its ``[ENV]`` options,
+the policy its ``[POLICY]`` options).  :mod:`evorobotpy3.config` collects the
+declarations, parses the file and reports any problem as a :class:`ConfigError`.
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["ConfigError", "Option", "suggest"]
+
+
+class ConfigError(ValueError):
+    """A problem with an experiment file, located by file, section and option.
+
+    ``str(error)`` is the single line the command-line tools print.
+    """
+
+    def __init__(self, message: str, file: str | None = None, section: str | None = None,
+                 option: str | None = None) -> None:
+        self.message = message
+        self.file = file
+        self.section = section
+        self.option = option
+        super().__init__(self.__str__())
+
+    def located(self, file: str | None = None, section: str | None = None,
+                option: str | None = None) -> ConfigError:
+        """Return a copy with missing location parts filled in."""
+        return ConfigError(self.message, self.file or file, self.section or section,
+                           self.option or option)
+
+    def __str__(self) -> str:
+        where = []
+        if self.file:
+            where.append(self.file)
+        if self.section:
+            where.append(f"[{self.section}]")
+        if self.option:
+            where.append(self.option)
+        prefix = " ".join(where)
+        return f"{prefix}: {self.message}" if prefix else self.message
+
+
+def suggest(name: str, candidates: Iterable[str]) -> str:
+    """Return ' (did you mean X?)' for the closest candidate, or ''."""
+    close = difflib.get_close_matches(name, list(candidates), n=1, cutoff=0.6)
+    return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+_TYPE_NAMES = {int: "an integer", float: "a number", str: "a string"}
+
+
+@dataclass(frozen=True)
+class Option:
+    """One option of a section: name, type, default, allowed values and a one-line doc.
+
+    ``low``/``high`` bound numbers (inclusive unless ``low_open``/``high_open``),
+    ``choices`` lists the allowed values, ``check`` is an extra predicate returning an
+    error message or ``None``, and ``allowed`` overrides the human description of what is
+    allowed (used in error messages and in ``docs/options.md``).
+    """
+
+    name: str
+    type: type
+    default: Any
+    doc: str
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    choices: Sequence[Any] | None = None
+    check: Callable[[Any], str | None] | None = None
+    allowed: str | None = None
+
+    def describe_allowed(self) -> str:
+        """Human description of the allowed values."""
+        if self.allowed:
+            return self.allowed
+        if self.choices is not None:
+            return "one of " + ", ".join(str(c) for c in self.choices)
+        if self.type is str:
+            return "any text"
+        parts = [_TYPE_NAMES[self.type]]
+        if self.low is not None and self.high is not None:
+            lo = "(" if self.low_open else "["
+            hi = ")" if self.high_open else "]"
+            parts.append(f"in {lo}{_fmt(self.low)}, {_fmt(self.high)}{hi}")
+        elif self.low is not None:
+            parts.append(f"{'>' if self.low_open else '>='} {_fmt(self.low)}")
+        elif self.high is not None:
+            parts.append(f"{'<' if self.high_open else '<='} {_fmt(self.high)}")
+        return " ".join(parts)
+
+    def parse(self, text: str) -> Any:
+        """Convert the text of an .ini value and validate it; raise ConfigError."""
+        raw = text.strip()
+        if self.type is int:
+            try:
+                value: Any = int(raw)
+            except ValueError:
+                try:
+                    as_float = float(raw)
+                except ValueError:
+                    as_float = None
+                if as_float is not None and as_float.is_integer():
+                    value = int(as_float)
+                else:
+                    raise ConfigError(f"expected {self.describe_allowed()}, got '{raw}'",
+                                      option=self.name) from None
+        elif self.type is float:
+            try:
+                value = float(raw)
+            except ValueError:
+                raise ConfigError(f"expected {self.describe_allowed()}, got '{raw}'",
+                                  option=self.name) from None
+            if value != value or value in (float("inf"), float("-inf")):
+                raise ConfigError(f"expected a finite number, got '{raw}'", option=self.name)
+        else:
+            value = raw
+        self.validate(value)
+        return value
+
+    def validate(self, value: Any) -> None:
+        """Check a typed value against the declared range/choices; raise ConfigError."""
+        bad = False
+        if self.choices is not None and value not in self.choices:
+            bad = True
+        if self.type in (int, float):
+            if self.low is not None and (value < self.low or (self.low_open and value == self.low)):
+                bad = True
+            if self.high is not None and (value > self.high or (self.high_open and value == self.high)):
+                bad = True
+        if bad:
+            raise ConfigError(f"expected {self.describe_allowed()}, got {value!r}", option=self.name)
+        if self.check is not None:
+            message = self.check(value)
+            if message:
+                raise ConfigError(message, option=self.name)
+
+
+def _fmt(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() else repr(x)

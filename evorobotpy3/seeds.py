@@ -1,0 +1,50 @@
+"""The seed scheme: every random number of a run is a pure function of the run seed.
+
+Seeds are derived with :class:`numpy.random.SeedSequence` from a tuple
+(run seed, purpose, ...), so streams for different purposes never overlap (the
+reference reused ``seed + gen·λ + k`` for both noise and episodes) and nothing depends on
+how many workers evaluate, or in which order.
+
+* ``sampling_rng(run_seed, gen)``  – the generator a strategy's ``ask`` draws from;
+* ``candidate_seed(run_seed, gen, k)`` – the job seed of candidate/pair k in generation gen;
+* ``test_seed(run_seed, t)`` – post-evaluation episode t (the same every generation);
+* ``init_seed(run_seed)`` – initial genome (network weights, Rosenbrock's x0);
+* ``episode_seed(job_seed, e)`` – episode e of a multi-episode job (env reset and noise).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["candidate_seed", "episode_seed", "init_seed", "sampling_rng", "test_seed"]
+
+_SAMPLING, _CANDIDATE, _TEST, _INIT, _EPISODE = 1, 2, 3, 4, 5
+
+
+def _derive(*words: int) -> int:
+    return int(np.random.SeedSequence([int(w) for w in words]).generate_state(1, np.uint32)[0])
+
+
+def sampling_rng(run_seed: int, gen: int) -> np.random.Generator:
+    """Generator used by the strategy in generation ``gen`` (0-based)."""
+    return np.random.default_rng(np.random.SeedSequence([int(run_seed), _SAMPLING, int(gen)]))
+
+
+def candidate_seed(run_seed: int, gen: int, k: int) -> int:
+    """Job seed of seed index k (a candidate, or a symmetric pair) in generation gen."""
+    return _derive(run_seed, _CANDIDATE, gen, k)
+
+
+def test_seed(run_seed: int, t: int) -> int:
+    """Job seed of post-evaluation episode t; fixed over the run, so test scores compare."""
+    return _derive(run_seed, _TEST, t)
+
+
+def init_seed(run_seed: int) -> int:
+    """Seed of the initial genome."""
+    return _derive(run_seed, _INIT)
+
+
+def episode_seed(job_seed: int, e: int) -> int:
+    """Seed of episode e (0-based) inside a job with seed ``job_seed``."""
+    return _derive(job_seed, _EPISODE, e)

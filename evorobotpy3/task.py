@@ -1,0 +1,122 @@
+"""The contract between the framework and a task (Rosenbrock, a Gymnasium env, a swarm).
+
+The generation loop only ever sees a :class:`Task`: a genome size, an initial genome and
+an ``evaluate(genome, seed, episodes, collect)`` call that returns an :class:`EvalResult`.
+A task may carry *shared state* that changes between generations (the observation
+normaliser of a policy): :meth:`Task.get_state`/:meth:`Task.set_state` move it to worker
+processes and into checkpoints, and normalisation data collected during post-evaluation
+comes back as summed statistics (:attr:`EvalResult.norm_stats`) that the loop merges in a
+fixed order, so results never depend on who evaluated what.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .options import Option
+
+__all__ = ["EvalResult", "Task"]
+
+
+@dataclass
+class EvalResult:
+    """Outcome of one evaluation job.
+
+    ``fitness`` is the mean over episodes of the summed reward (maximised); ``steps`` the
+    environment steps used (all episodes); ``norm_stats`` the observation statistics
+    collected when the job was run with ``collect=True`` (``None`` otherwise): a vector
+    ``[sum(ninputs), sumsq(ninputs), count]``; ``invalid`` counts episodes ended by a
+    non-finite observation or reward; ``extras`` holds task-specific numbers (e.g. the
+    Rosenbrock value) that the run files report.
+    """
+
+    fitness: float
+    steps: int
+    norm_stats: np.ndarray | None = None
+    invalid: int = 0
+    extras: dict[str, float] = field(default_factory=dict)
+
+
+class Task(ABC):
+    """A problem the strategies optimise.
+
+    Class attributes: ``env_options`` – the ``[ENV]`` options the task declares;
+    ``policy_options`` – the ``[POLICY]`` options it accepts (empty for tasks without a
+    network, such as Rosenbrock).  Instance attributes set by subclasses:
+    ``nparams`` (genome length the strategy optimises), ``episodes`` (episodes of one
+    evaluation), ``pepisodes`` (post-evaluation episodes, 0 = none: then the test fitness
+    is the evaluation fitness), ``normalizes`` (whether post-evaluation collects
+    observation statistics).
+    """
+
+    env_options: ClassVar[tuple[Option, ...]] = ()
+    policy_options: ClassVar[tuple[Option, ...]] = ()
+
+    nparams: int = 0
+    episodes: int = 1
+    pepisodes: int = 0
+    normalizes: bool = False
+
+    @abstractmethod
+    def initial_genome(self, seed: int) -> np.ndarray:
+        """The starting point of the search (length ``nparams``), drawn from ``seed``."""
+
+    @abstractmethod
+    def evaluate(self, genome: np.ndarray, seed: int, episodes: int,
+                 collect: bool = False) -> EvalResult:
+        """Run ``episodes`` episodes of ``genome`` from job seed ``seed``."""
+
+    def genome_suffix(self) -> np.ndarray:
+        """Values appended to a saved genome (the normaliser's [mean, std]); empty if none."""
+        return np.zeros(0)
+
+    def split_genome(self, saved: np.ndarray) -> np.ndarray:
+        """Accept a saved genome (parameters + suffix), apply the suffix, return the parameters.
+
+        Raises ValueError when the length does not fit this experiment.
+        """
+        saved = np.asarray(saved, dtype=np.float64).ravel()
+        n_suffix = self.genome_suffix().size
+        allowed = {self.nparams, self.nparams + n_suffix}
+        if saved.size not in allowed:
+            raise ValueError(f"genome has {saved.size} values, this experiment needs "
+                             f"{self.nparams}" + (f" (or {self.nparams + n_suffix} with the "
+                                                   f"normalisation vectors)" if n_suffix else ""))
+        if saved.size > self.nparams:
+            self.load_suffix(saved[self.nparams:])
+        return saved[: self.nparams].copy()
+
+    def load_suffix(self, suffix: np.ndarray) -> None:
+        """Install the suffix of a saved genome (e.g. normalisation vectors)."""
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        """Shared mutable state (e.g. normaliser sums) as arrays."""
+        return {}
+
+    def set_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """Install state produced by :meth:`get_state` (in a worker or on resume)."""
+
+    def update_normalization(self, stats: np.ndarray) -> None:
+        """Add summed statistics ``[sum, sumsq, count]`` and refresh mean/std."""
+
+    def describe(self) -> list[str]:
+        """Lines for ``--info`` (network layout, spaces, ...)."""
+        return []
+
+    def fit_extras(self, bestfit: float, bestgfit: float) -> str:
+        """Extra text for the ``S<seed>.fit`` line (e.g. the Rosenbrock value)."""
+        return ""
+
+    def close(self) -> None:
+        """Release resources (physics clients, simulators)."""
+
+    def __enter__(self) -> Task:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()

@@ -1,0 +1,1 @@
+"""Placeholder: implemented in the ES-variants issue."""

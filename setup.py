@@ -1,0 +1,56 @@
+"""Build script: the evorobotpy3 framework, the ready environments and the xdisc simulator.
+
+``pip install -e .`` compiles every ``xdisc/*.pyx`` with Cython (no external C library).
+"""
+
+from pathlib import Path
+
+import numpy as np
+from Cython.Build import cythonize
+from setuptools import Extension, setup
+
+HERE = Path(__file__).parent
+
+extensions = [
+    Extension(
+        f"xdisc.{pyx.stem}",
+        [str(pyx.relative_to(HERE))],
+        include_dirs=[np.get_include(), "xdisc"],
+        extra_compile_args=["-O3", "-ffp-contract=off"],
+        define_macros=[("NPY_NO_DEPRECATED_API", "NPY_1_7_API_VERSION")],
+    )
+    for pyx in sorted((HERE / "xdisc").glob("*.pyx"))
+]
+
+setup(
+    name="evorobotpy3",
+    version="0.1.0",
+    description="Evolution strategies for evolutionary robotics: CMA-ES, sNES, xNES (symmetric "
+    "sampling, weight decay), OpenAI-ES, hill climbing; PyBullet locomotion and MarXbot swarms",
+    long_description=(HERE / "README.md").read_text(encoding="utf-8")
+    if (HERE / "README.md").exists() else "",
+    long_description_content_type="text/markdown",
+    python_requires=">=3.10",
+    packages=["evorobotpy3", "environments", "xdisc"],
+    package_data={"environments": ["*.ini"], "xdisc": ["*.pyx", "*.pxd", "*.h", "README.md"]},
+    ext_modules=cythonize(extensions, language_level=3,
+                          compiler_directives={"boundscheck": False, "wraparound": False,
+                                               "cdivision": True, "initializedcheck": False}),
+    install_requires=[
+        "numpy>=1.26",
+        "scipy>=1.11",
+        "gymnasium>=1.0",
+        "pybullet>=3.2.6",
+        "matplotlib>=3.7",
+        "scikit-posthocs>=0.9",
+        "imageio>=2.31",
+        "threadpoolctl>=3.1",
+    ],
+    extras_require={
+        "test": ["pytest>=7", "pytest-xdist>=3", "ruff>=0.5", "cma>=3.3",
+                 "pybullet-envs-gymnasium==0.6.0"],
+        "mpi": ["mpi4py>=3.1", "mpich"],
+        "video": ["imageio-ffmpeg>=0.4"],
+    },
+    scripts=["bin/es.py", "bin/compare.py", "bin/plotstat.py", "bin/plotave.py"],
+)
