@@ -24,13 +24,18 @@ TaskFactory = Callable[[str, Mapping[str, Any], Mapping[str, Any]], Task]
 
 @dataclass(frozen=True)
 class TaskSpec:
-    """How to build a task: ``factory(name, env_opts, policy_opts)`` and its option schemas."""
+    """How to build a task: ``factory(name, env_opts, policy_opts)`` and its option schemas.
+
+    ``free_env_options`` lets ``[ENV]`` hold any key (values passed as stripped strings),
+    for wrappers of foreign environments whose constructor arguments are not declared.
+    """
 
     name: str
     factory: TaskFactory
     env_options: tuple[Option, ...] = ()
     policy_options: tuple[Option, ...] = ()
     doc: str = ""
+    free_env_options: bool = False
 
 
 _STRATEGIES: dict[str, type[Strategy]] = {}
