@@ -133,12 +133,14 @@ class Option:
         if self.choices is not None and value not in self.choices:
             bad = True
         if self.type in (int, float):
-            if self.low is not None and (value < self.low or (self.low_open and value == self.low)):
+            lo, hi = self.low, self.high
+            if lo is not None and (value < lo or (self.low_open and value == lo)):
                 bad = True
-            if self.high is not None and (value > self.high or (self.high_open and value == self.high)):
+            if hi is not None and (value > hi or (self.high_open and value == hi)):
                 bad = True
         if bad:
-            raise ConfigError(f"expected {self.describe_allowed()}, got {value!r}", option=self.name)
+            raise ConfigError(f"expected {self.describe_allowed()}, got {value!r}",
+                              option=self.name)
         if self.check is not None:
             message = self.check(value)
             if message:

@@ -1,9 +1,10 @@
 """The seed scheme: every random number of a run is a pure function of the run seed.
 
-Seeds are derived with :class:`numpy.random.SeedSequence` from a tuple
-(run seed, purpose, ...), so streams for different purposes never overlap (the
-reference reused ``seed + gen·λ + k`` for both noise and episodes) and nothing depends on
-how many workers evaluate, or in which order.
+Job seeds are 32-bit hashes (splitmix64 mixing) of a tuple (run seed, purpose, ...), so
+seeds for different purposes never collide systematically (the reference reused
+``seed + gen·λ + k`` for both noise and episodes) and nothing depends on how many workers
+evaluate, or in which order.  The strategy's generator is seeded with a
+:class:`numpy.random.SeedSequence` of (run seed, purpose, generation).
 
 * ``sampling_rng(run_seed, gen)``  – the generator a strategy's ``ask`` draws from;
 * ``candidate_seed(run_seed, gen, k)`` – the job seed of candidate/pair k in generation gen;
@@ -21,8 +22,22 @@ __all__ = ["candidate_seed", "episode_seed", "init_seed", "sampling_rng", "test_
 _SAMPLING, _CANDIDATE, _TEST, _INIT, _EPISODE = 1, 2, 3, 4, 5
 
 
+_MASK = (1 << 64) - 1
+
+
+def _mix(z: int) -> int:
+    """The splitmix64 finaliser: a bijective, well-mixing map of 64-bit integers."""
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9 & _MASK
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EB & _MASK
+    return z ^ (z >> 31)
+
+
 def _derive(*words: int) -> int:
-    return int(np.random.SeedSequence([int(w) for w in words]).generate_state(1, np.uint32)[0])
+    """Hash a tuple of integers to a 32-bit seed (fast: about a microsecond)."""
+    h = 0x9E3779B97F4A7C15
+    for w in words:
+        h = _mix((h + (int(w) & _MASK) + 0x9E3779B97F4A7C15) & _MASK)
+    return h >> 32
 
 
 def sampling_rng(run_seed: int, gen: int) -> np.random.Generator:

@@ -1,0 +1,202 @@
+#!/usr/bin/env python3
+"""Evolve or post-evaluate a controller: the evorobotpy command line.
+
+    python bin/es.py -f halfcheetah.ini -s 1 -n 10          # 10 replications, seeds 1..10
+    python bin/es.py -f hopper.ini --variants all -s 1 -n 10 -o results/hopper
+    python bin/es.py -f halfcheetah.ini -s 1 --resume        # continue an interrupted run
+    python bin/es.py -f halfcheetah.ini -p -g bestgS1.npy [--video run.mp4]
+    python bin/es.py -f rosenbrock.ini --info
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import environments  # noqa: E402  (registers the tasks)
+from evorobotpy3 import runner  # noqa: E402
+from evorobotpy3.config import load_experiment  # noqa: E402
+from evorobotpy3.evoalgo import Progress  # noqa: E402
+from evorobotpy3.options import ConfigError  # noqa: E402
+
+PROG = "es.py"
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(
+        prog=PROG, description="Evolve neural controllers with evolution strategies, or "
+        "post-evaluate a saved genome.")
+    parser.add_argument("-f", "--fileini", required=True,
+                        help="experiment .ini: a path, or the name of a ready experiment "
+                        "in environments/ (e.g. halfcheetah.ini)")
+    parser.add_argument("-s", "--seed", type=int, default=1, help="run seed (default 1)")
+    parser.add_argument("-n", "--nreplications", type=int, default=1,
+                        help="replications: seeds s, s+1, ... (default 1)")
+    parser.add_argument("-o", "--folder", default=".", help="output folder (default .)")
+    parser.add_argument("-w", "--workers", type=int, default=1,
+                        help="local worker processes for evaluation (default 1)")
+    parser.add_argument("-p", "--postevaluate", action="store_true",
+                        help="post-evaluate the genome given with -g instead of evolving")
+    parser.add_argument("-g", "--genofile", help="genome file (.npy) for -p, looked up as "
+                        "given, then in the -o folder")
+    parser.add_argument("-r", "--render", action="store_true",
+                        help="with -p: show the episode in the simulator's window")
+    parser.add_argument("--video", metavar="FILE", help="with -p: write one rendered episode "
+                        "to FILE (.mp4 or .gif)")
+    parser.add_argument("--info", action="store_true",
+                        help="print the resolved experiment and exit")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue interrupted runs from their checkpoints")
+    parser.add_argument("--force", action="store_true",
+                        help="start runs again even if files of the same seed exist")
+    parser.add_argument("--variants", metavar="LIST",
+                        help="'all' (the paper's 12 variants) or labels such as "
+                        "CMA-ES,CMA-ES_s,sNES_swd,hillclimber; one subfolder of -o each")
+    parser.add_argument("-q", "--quiet", action="store_true",
+                        help="print only the first and last progress line of each run")
+    return parser.parse_args(argv)
+
+
+def fail(message: str, code: int = 2) -> int:
+    print(f"{PROG}: {message}", file=sys.stderr)
+    return code
+
+
+class ProgressPrinter:
+    """Prints the progress line, at most once per second (first and last always)."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+        self.last = 0.0
+        self.pending: Progress | None = None
+
+    def __call__(self, progress: Progress) -> None:
+        now = time.monotonic()
+        if (progress.gen == 1 or (not self.quiet and now - self.last >= 1.0)):
+            print(progress.line(), flush=True)
+            self.last = now
+            self.pending = None
+        else:
+            self.pending = progress
+
+    def flush(self) -> None:
+        if self.pending is not None:
+            print(self.pending.line(), flush=True)
+            self.pending = None
+
+
+class StopFlag:
+    """SIGINT/SIGTERM ask the run to stop after the current generation (files saved);
+    a second signal interrupts at once."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._handle)
+
+    def _handle(self, signum: int, frame: object) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        print(f"{PROG}: stopping after this generation (signal {signum}); "
+              "resume later with --resume", file=sys.stderr, flush=True)
+
+    def __call__(self) -> bool:
+        return self.requested
+
+
+def do_postevaluate(args: argparse.Namespace, exp) -> int:
+    if not args.genofile:
+        return fail("-p needs a genome file: -g bestgS1.npy")
+    task = exp.build_task()
+    try:
+        params = runner.load_genome(task, Path(args.genofile), Path(args.folder))
+        if args.video:
+            task.write_video(params, args.seed, Path(args.video))
+            print(f"video written to {args.video}")
+            return 0
+        if args.render:
+            task.show(params, args.seed)
+            return 0
+        result = runner.post_evaluate(exp, task, params, args.seed)
+    finally:
+        task.close()
+    for t, (fit, steps) in enumerate(zip(result.fitness, result.steps, strict=True)):
+        print(f"episode {t} fitness {fit:.4f} steps {steps}")
+    print(f"Post-evaluation: average fitness {result.mean:.4f} total steps {sum(result.steps)}")
+    return 0
+
+
+def do_evolve(args: argparse.Namespace, exp) -> int:
+    if args.nreplications < 1:
+        return fail(f"-n must be at least 1, got {args.nreplications}")
+    folder = Path(args.folder)
+    variants = (runner.parse_variants(args.variants, exp) if args.variants
+                else [(None, exp)])
+    stop = StopFlag()
+    printer = ProgressPrinter(args.quiet)
+    seeds = range(args.seed, args.seed + args.nreplications)
+    for label, variant in variants:
+        target = folder / label if label else folder
+        target.mkdir(parents=True, exist_ok=True)
+        runner.copy_ini(variant, target)
+        if label:
+            print(f"=== {label} -> {target}", flush=True)
+        for outcome in runner.evolve(variant, seeds, target, workers=args.workers,
+                                     resume=args.resume, force=args.force, progress=printer,
+                                     notify=print, stop=stop):
+            printer.flush()
+            s = outcome.summary
+            if s is None:
+                continue
+            print(f"Seed {s.seed}: {outcome.status} after {s.generations} generations, "
+                  f"{s.steps} steps, bestfit {s.bestfit:.4f} bestgfit {s.bestgfit:.4f}, "
+                  f"{s.wall_time:.1f} s, files in {target}", flush=True)
+            if outcome.status == "interrupted":
+                print(f"{PROG}: interrupted; continue with the same command plus --resume",
+                      file=sys.stderr)
+                return 130
+        if stop():
+            return 130
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        exp = load_experiment(args.fileini, [environments.READY_DIR])
+        if args.info:
+            task = exp.build_task()
+            try:
+                print("\n".join(runner.describe(exp, task)))
+            finally:
+                task.close()
+            return 0
+        if args.postevaluate:
+            return do_postevaluate(args, exp)
+        return do_evolve(args, exp)
+    except ConfigError as err:
+        missing = _unavailable_hint(str(err))
+        return fail(str(err) + missing)
+    except (ValueError, RuntimeError, NotImplementedError, OSError) as err:
+        return fail(str(err))
+    except KeyboardInterrupt:
+        return fail("interrupted", 130)
+
+
+def _unavailable_hint(message: str) -> str:
+    if "unknown environment" in message and environments.UNAVAILABLE:
+        reasons = "; ".join(f"{k}: {v}" for k, v in environments.UNAVAILABLE.items())
+        return f" (some task modules failed to load: {reasons})"
+    return ""
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("PYTHONHASHSEED", "0")
+    sys.exit(main())

@@ -1,0 +1,220 @@
+"""The ``.ini`` schema: read an experiment file, validate every value, resolve defaults.
+
+Sections:
+
+* ``[EXP]``    – ``environment`` (required) and ``algo`` (declared here);
+* ``[ALGO]``   – the generation loop's options (``maxmsteps``, ``saveeach``, declared in
+  :mod:`evorobotpy3.evoalgo`) plus the chosen strategy's own options;
+* ``[POLICY]`` – the network/rollout options the chosen task accepts;
+* ``[ENV]``    – the options the chosen task declares.
+
+Each option is declared once (an :class:`~evorobotpy3.options.Option` next to the code that
+uses it).  Any problem – missing file, unknown section or option (with a "did you mean"
+suggestion), wrong type, value out of range, missing ``environment`` – raises a
+:class:`~evorobotpy3.options.ConfigError` naming the file, section and option.
+"""
+
+from __future__ import annotations
+
+import configparser
+import hashlib
+import json
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .options import ConfigError, Option, suggest
+from .registry import TaskSpec, get_strategy, get_task_spec
+from .strategy import Strategy
+from .task import Task
+
+__all__ = ["EXP_OPTIONS", "SECTIONS", "Experiment", "find_experiment_file", "load_experiment"]
+
+SECTIONS = ("EXP", "ALGO", "POLICY", "ENV")
+
+EXP_OPTIONS: tuple[Option, ...] = (
+    Option("environment", str, None, "task to solve: rosenbrock, aggregation, foraging, or any "
+           "Gymnasium id such as HalfCheetahBulletEnv-v5 or CartPole-v1",
+           allowed="a registered task name or Gymnasium id"),
+    Option("algo", str, "OpenAI-ES", "optimiser: CMA-ES, sNES, xNES, OpenAI-ES, hillclimber",
+           allowed="a registered algorithm name"),
+)
+
+
+@dataclass
+class Experiment:
+    """A fully resolved experiment: every option value and where it came from."""
+
+    path: str
+    environment: str
+    algo: str
+    strategy_cls: type[Strategy]
+    task_spec: TaskSpec
+    algo_opts: dict[str, Any]
+    policy_opts: dict[str, Any]
+    env_opts: dict[str, Any]
+    sources: dict[tuple[str, str], str] = field(default_factory=dict)
+
+    def build_task(self) -> Task:
+        """Construct the task; a ConfigError from the task is located in this file."""
+        try:
+            return self.task_spec.factory(self.environment, dict(self.env_opts),
+                                          dict(self.policy_opts))
+        except ConfigError as err:
+            raise err.located(file=self.path) from None
+
+    def build_strategy(self, x0: Any) -> Strategy:
+        """Construct the strategy around the initial genome ``x0``."""
+        try:
+            return self.strategy_cls(x0, dict(self.algo_opts))
+        except ConfigError as err:
+            raise err.located(file=self.path, section="ALGO") from None
+
+    def fingerprint(self) -> str:
+        """A hash of the resolved settings; a checkpoint only resumes the same experiment."""
+        payload = json.dumps([self.environment, self.algo, _jsonable(self.algo_opts),
+                              _jsonable(self.policy_opts), _jsonable(self.env_opts)],
+                             sort_keys=True)
+        return hashlib.sha256(payload.encode()).hexdigest()[:16]
+
+    def with_algo(self, algo_overrides: dict[str, Any], algo: str | None = None) -> Experiment:
+        """A copy with other [ALGO] values (used by the variant grid); values are validated."""
+        strategy_cls = get_strategy(algo) if algo else self.strategy_cls
+        schema = _algo_schema(strategy_cls)
+        opts = {o.name: o.default for o in schema.values()}
+        sources = dict(self.sources)
+        for name, value in self.algo_opts.items():
+            if name in schema:
+                opts[name] = value
+        for name, value in algo_overrides.items():
+            if name not in schema:
+                raise ConfigError(f"unknown option{suggest(name, schema)}", self.path, "ALGO",
+                                  name)
+            try:
+                schema[name].validate(value)
+            except ConfigError as err:
+                raise err.located(self.path, "ALGO", name) from None
+            opts[name] = value
+            sources[("ALGO", name)] = "variant"
+        return Experiment(self.path, self.environment, strategy_cls.name, strategy_cls,
+                          self.task_spec, opts, dict(self.policy_opts), dict(self.env_opts),
+                          sources)
+
+
+def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
+    return {k: (v if isinstance(v, int | float | str | bool) or v is None else str(v))
+            for k, v in d.items()}
+
+
+def find_experiment_file(name: str, search_dirs: Sequence[Path] = ()) -> Path:
+    """Return ``name`` if it is a file, else the ready experiment of that name."""
+    candidate = Path(name)
+    if candidate.is_file():
+        return candidate
+    tried = [str(candidate)]
+    for folder in search_dirs:
+        for fname in (name, f"{name}.ini"):
+            path = Path(folder) / fname
+            if path.is_file():
+                return path
+            tried.append(str(path))
+    ready = sorted(p.name for d in search_dirs for p in Path(d).glob("*.ini"))
+    hint = suggest(candidate.name, ready)
+    raise ConfigError(f"no such experiment file{hint}; ready experiments: "
+                      + (", ".join(ready) or "none"), file=name)
+
+
+def _algo_schema(strategy_cls: type[Strategy]) -> dict[str, Option]:
+    from .evoalgo import LOOP_OPTIONS
+
+    schema = {o.name: o for o in LOOP_OPTIONS}
+    for opt in strategy_cls.options:
+        schema[opt.name] = opt
+    return schema
+
+
+def _read(path: Path) -> configparser.ConfigParser:
+    parser = configparser.ConfigParser(interpolation=None, inline_comment_prefixes=("#", ";"),
+                                       strict=True, empty_lines_in_values=False)
+    try:
+        with open(path, encoding="utf-8") as handle:
+            parser.read_file(handle)
+    except configparser.MissingSectionHeaderError as err:
+        raise ConfigError(f"line {err.lineno}: text before the first [SECTION] header; "
+                          f"sections are {', '.join(SECTIONS)}", file=str(path)) from None
+    except configparser.DuplicateSectionError as err:
+        raise ConfigError(f"line {err.lineno}: section appears twice", str(path),
+                          err.section) from None
+    except configparser.DuplicateOptionError as err:
+        raise ConfigError(f"line {err.lineno}: option given twice", str(path), err.section,
+                          err.option) from None
+    except configparser.ParsingError as err:
+        lineno = err.errors[0][0] if err.errors else "?"
+        raise ConfigError(f"line {lineno}: not 'name = value'", file=str(path)) from None
+    except UnicodeDecodeError:
+        raise ConfigError("not a UTF-8 text file", file=str(path)) from None
+    except OSError as err:
+        raise ConfigError(f"cannot read ({err.strerror})", file=str(path)) from None
+    return parser
+
+
+def _parse_section(parser: configparser.ConfigParser, path: str, section: str,
+                   schema: dict[str, Option], sources: dict[tuple[str, str], str],
+                   context: str) -> dict[str, Any]:
+    values = {name: opt.default for name, opt in schema.items()}
+    for name in schema:
+        sources[(section, name)] = "default"
+    if not parser.has_section(section):
+        return values
+    for name, text in parser.items(section):
+        if name not in schema:
+            if not schema:
+                raise ConfigError(f"unknown option: {context} takes no [{section}] options",
+                                  path, section, name)
+            raise ConfigError(f"unknown option{suggest(name, schema)}; {context} accepts: "
+                              + ", ".join(schema), path, section, name)
+        try:
+            values[name] = schema[name].parse(text)
+        except ConfigError as err:
+            raise err.located(path, section, name) from None
+        sources[(section, name)] = "file"
+    return values
+
+
+def load_experiment(name: str, search_dirs: Iterable[Path] = ()) -> Experiment:
+    """Read and validate an experiment file (a path, or a ready experiment's name)."""
+    path = find_experiment_file(name, list(search_dirs))
+    spath = str(path)
+    parser = _read(path)
+    for section in parser.sections():
+        if section not in SECTIONS:
+            raise ConfigError(f"unknown section [{section}]{suggest(section, SECTIONS)}; "
+                              f"allowed: {', '.join(SECTIONS)}", file=spath)
+    sources: dict[tuple[str, str], str] = {}
+    exp = _parse_section(parser, spath, "EXP", {o.name: o for o in EXP_OPTIONS}, sources,
+                         "the experiment")
+    if not exp["environment"]:
+        raise ConfigError("missing: every experiment must name its environment", spath, "EXP",
+                          "environment")
+    try:
+        strategy_cls = get_strategy(exp["algo"])
+    except ConfigError as err:
+        raise err.located(file=spath) from None
+    try:
+        spec = get_task_spec(exp["environment"])
+    except ConfigError as err:
+        raise err.located(file=spath) from None
+    algo_opts = _parse_section(parser, spath, "ALGO", _algo_schema(strategy_cls), sources,
+                               f"algorithm {strategy_cls.name}")
+    policy_opts = _parse_section(parser, spath, "POLICY",
+                                 {o.name: o for o in spec.policy_options}, sources,
+                                 f"environment {exp['environment']}")
+    if spec.free_env_options:
+        env_opts = dict(parser.items("ENV")) if parser.has_section("ENV") else {}
+        sources.update({("ENV", k): "file" for k in env_opts})
+    else:
+        env_opts = _parse_section(parser, spath, "ENV", {o.name: o for o in spec.env_options},
+                                  sources, f"environment {exp['environment']}")
+    return Experiment(spath, exp["environment"], strategy_cls.name, strategy_cls, spec,
+                      algo_opts, policy_opts, env_opts, sources)

@@ -1,0 +1,304 @@
+"""The generation loop shared by every algorithm (written once, here).
+
+One generation::
+
+    X   = strategy.ask(sampling_rng(seed, gen))        # k × d candidates
+    R   = evaluator.evaluate(X, candidate seeds, episodes)
+    strategy.tell(fitness)                              # the update, weight decay included
+    best-so-far bookkeeping; post-evaluation of the generation's best on fixed test seeds
+    (collecting normalisation data within a 1 % episode budget); normaliser refresh;
+    stat row; progress callback; periodic atomic save of the run files and checkpoint
+
+The budget counts environment steps of every episode, post-evaluation included
+(evorobotpy's ``maxmsteps``); it is checked before each generation, so the last one may
+overshoot.  All randomness is a pure function of (run seed, generation, index), which is
+what makes a resumed run, or a run on any number of workers, bit-identical.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import runfiles, seeds
+from .config import Experiment
+from .evaluation import Evaluator
+from .options import Option
+from .strategy import Strategy
+from .task import Task
+
+__all__ = ["LOOP_OPTIONS", "Progress", "Run", "RunSummary", "NORM_EPISODE_SHARE"]
+
+LOOP_OPTIONS: tuple[Option, ...] = (
+    Option("maxmsteps", float, 1.0, "budget in millions of environment steps (every episode, "
+           "post-evaluation included; one Rosenbrock evaluation is one step)",
+           low=0.0, low_open=True),
+    Option("saveeach", float, 5.0, "minutes of wall-clock time between saves of the run files "
+           "and the checkpoint (0 = after every generation); they are also saved at the end",
+           low=0.0),
+)
+
+#: Share of the generation's evaluation episodes that post-evaluation may spend collecting
+#: observation statistics (evorobotpy: 1 %).
+NORM_EPISODE_SHARE = 0.01
+
+
+@dataclass
+class Progress:
+    """What the loop reports after each generation (the bin/ script formats it)."""
+
+    seed: int
+    gen: int
+    steps: int
+    budget: int
+    bestfit: float
+    bestgfit: float
+    bestsam: float
+    avgfit: float
+    weightsize: float
+    elapsed: float
+    invalid: int
+
+    def line(self) -> str:
+        """evorobotpy's progress line, plus elapsed time and an estimate of the time left."""
+        pct = 100.0 * self.steps / self.budget
+        eta = self.elapsed * (self.budget - self.steps) / self.steps if self.steps else 0.0
+        text = (f"Seed {self.seed} ({pct:.1f}%) gen {self.gen} msteps {self.steps // 1000000} "
+                f"bestfit {self.bestfit:.2f} bestgfit {self.bestgfit:.2f} "
+                f"bestsam {self.bestsam:.2f} avg {self.avgfit:.2f} "
+                f"weightsize {self.weightsize:.2f} elapsed {_hms(self.elapsed)} "
+                f"eta {_hms(max(eta, 0.0))}")
+        if self.invalid:
+            text += f" invalid-episodes {self.invalid}"
+        return text
+
+
+@dataclass
+class RunSummary:
+    """Final numbers of a run."""
+
+    seed: int
+    generations: int
+    steps: int
+    bestfit: float
+    bestgfit: float
+    wall_time: float
+    folder: Path
+    resumed: bool
+
+
+def _hms(seconds: float) -> str:
+    seconds = int(round(seconds))
+    h, rest = divmod(seconds, 3600)
+    m, s = divmod(rest, 60)
+    return f"{h}h{m:02d}m{s:02d}s" if h else f"{m}m{s:02d}s"
+
+
+class Run:
+    """One replication: an experiment, a seed, an output folder and an evaluator."""
+
+    def __init__(self, exp: Experiment, task: Task, seed: int, folder: str | Path,
+                 evaluator: Evaluator, progress: Callable[[Progress], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.exp = exp
+        self.task = task
+        self.seed = int(seed)
+        self.paths = runfiles.RunPaths(folder, seed)
+        self.evaluator = evaluator
+        self.progress = progress
+        self.clock = clock
+        self.budget = int(round(exp.algo_opts["maxmsteps"] * 1e6))
+        self.strategy: Strategy = exp.build_strategy(task.initial_genome(seeds.init_seed(seed)))
+        suffix_len = task.genome_suffix().size
+        self.gen = 0
+        self.steps = 0
+        self.bestfit = -np.inf
+        self.bestgfit = -np.inf
+        self.bestsol = np.zeros(0)
+        self.bestgsol = np.zeros(0)
+        self.stat: list[np.ndarray] = []
+        self.norm_budget = 0.0
+        self.norm_collected = 0
+        self.invalid = 0
+        self.elapsed_before = 0.0
+        self.resumed = False
+        self._suffix_len = suffix_len
+        #: polled after every generation; True stops the run cleanly (files saved).
+        self.should_stop: Callable[[], bool] = lambda: False
+
+    # ----------------------------------------------------------------- state / resume
+    def _checkpoint_arrays(self, elapsed: float) -> dict[str, Any]:
+        arrays: dict[str, Any] = {
+            "fingerprint": np.array(self.exp.fingerprint()),
+            "gen": np.int64(self.gen), "steps": np.int64(self.steps),
+            "bestfit": np.float64(self.bestfit), "bestgfit": np.float64(self.bestgfit),
+            "bestsol": self.bestsol, "bestgsol": self.bestgsol,
+            "stat": np.asarray(self.stat, dtype=np.float64).reshape(-1, 6),
+            "norm_budget": np.float64(self.norm_budget),
+            "norm_collected": np.int64(self.norm_collected),
+            "invalid": np.int64(self.invalid), "elapsed": np.float64(elapsed),
+        }
+        for key, value in self.strategy.state_dict().items():
+            arrays[f"strategy.{key}"] = value
+        for key, value in self.task.get_state().items():
+            arrays[f"task.{key}"] = value
+        return arrays
+
+    def load_checkpoint(self) -> None:
+        """Restore the whole run state from the checkpoint file (``--resume``)."""
+        data = runfiles.load_checkpoint(self.paths.checkpoint)
+        if str(data.get("fingerprint", "")) != self.exp.fingerprint():
+            raise ValueError(f"{self.paths.checkpoint}: written by a different experiment "
+                             "(settings changed); refusing to resume")
+        self.gen = int(data["gen"])
+        self.steps = int(data["steps"])
+        self.bestfit = float(data["bestfit"])
+        self.bestgfit = float(data["bestgfit"])
+        self.bestsol = data["bestsol"].astype(np.float64)
+        self.bestgsol = data["bestgsol"].astype(np.float64)
+        self.stat = [row for row in data["stat"].astype(np.float64)]
+        self.norm_budget = float(data["norm_budget"])
+        self.norm_collected = int(data["norm_collected"])
+        self.invalid = int(data["invalid"])
+        self.elapsed_before = float(data["elapsed"])
+        self.strategy.load_state_dict({k[len("strategy."):]: v for k, v in data.items()
+                                       if k.startswith("strategy.")})
+        task_state = {k[len("task."):]: v for k, v in data.items() if k.startswith("task.")}
+        if task_state:
+            self.task.set_state(task_state)
+        self.evaluator.set_task_state(self.task.get_state())
+        self.resumed = True
+
+    # ----------------------------------------------------------------- files
+    def save(self, elapsed: float, finished: bool) -> None:
+        """Write every run file (rank 0 only), each atomically."""
+        if not self.evaluator.is_root:
+            return
+        p = self.paths
+        runfiles.save_array(p.stat, np.asarray(self.stat, dtype=np.float64).ravel())
+        if self.bestsol.size:
+            runfiles.save_array(p.best, self.bestsol)
+        if self.bestgsol.size:
+            runfiles.save_array(p.bestg, self.bestgsol)
+        runfiles.write_text(p.fit, self.fit_line() + "\n")
+        runfiles.write_json(p.json, self.summary_payload(elapsed, finished))
+        runfiles.save_checkpoint(p.checkpoint, self._checkpoint_arrays(elapsed))
+
+    def fit_line(self) -> str:
+        """The S<seed>.fit line (evorobotpy format, plus task extras)."""
+        last = self.stat[-1] if self.stat else np.zeros(6)
+        pct = 100.0 * self.steps / self.budget
+        line = (f"Seed {self.seed} ({pct:.1f}%) gen {self.gen} msteps {self.steps // 1000000} "
+                f"bestfit {self.bestfit:.2f} bestgfit {self.bestgfit:.2f} "
+                f"bestsam {last[3]:.2f} avgfit {last[4]:.2f} paramsize {last[5]:.2f}")
+        extras = self.task.fit_extras(self.bestfit, self.bestgfit)
+        return f"{line} {extras}" if extras else line
+
+    def summary_payload(self, elapsed: float, finished: bool) -> dict[str, Any]:
+        """Contents of runS<seed>.json."""
+        extras_text = self.task.fit_extras(self.bestfit, self.bestgfit).split()
+        extras = {extras_text[i]: float(extras_text[i + 1])
+                  for i in range(0, len(extras_text) - 1, 2)}
+        return {
+            "seed": self.seed, "environment": self.exp.environment, "algo": self.exp.algo,
+            "variant": variant_label(self.exp.algo, self.exp.algo_opts),
+            "options": self.exp.algo_opts, "policy": self.exp.policy_opts,
+            "env": self.exp.env_opts, "nparams": self.task.nparams,
+            "generations": self.gen, "steps": self.steps, "budget": self.budget,
+            "wall_time": round(elapsed, 3), "finished": finished,
+            "bestfit": float(self.bestfit), "bestgfit": float(self.bestgfit),
+            "invalid_episodes": self.invalid, "extras": extras,
+            "fingerprint": self.exp.fingerprint(), "ini": self.exp.path,
+        }
+
+    # ----------------------------------------------------------------- the loop
+    def run(self) -> RunSummary:
+        """Evolve until the step budget is spent; returns the final summary."""
+        start = self.clock()
+        last_save = start
+        saveeach = self.exp.algo_opts["saveeach"] * 60.0
+        while self.steps < self.budget:
+            self.generation()
+            now = self.clock()
+            elapsed = self.elapsed_before + now - start
+            if self.progress is not None and self.evaluator.is_root:
+                last = self.stat[-1]
+                self.progress(Progress(self.seed, self.gen, self.steps, self.budget,
+                                       self.bestfit, self.bestgfit, float(last[3]),
+                                       float(last[4]), float(last[5]), elapsed, self.invalid))
+            if self.should_stop():
+                break
+            if now - last_save >= saveeach and self.steps < self.budget:
+                self.save(elapsed, finished=False)
+                last_save = now
+        elapsed = self.elapsed_before + self.clock() - start
+        self.save(elapsed, finished=self.steps >= self.budget)
+        return RunSummary(self.seed, self.gen, self.steps, self.bestfit, self.bestgfit,
+                          elapsed, self.paths.folder, self.resumed)
+
+    def generation(self) -> None:
+        """Run one generation (ask, evaluate, tell, post-evaluate, bookkeeping)."""
+        task, strategy = self.task, self.strategy
+        candidates = strategy.ask(seeds.sampling_rng(self.seed, self.gen))
+        ids = strategy.seed_ids
+        job_seeds = {int(i): seeds.candidate_seed(self.seed, self.gen, int(i))
+                     for i in np.unique(ids)}
+        results = self.evaluator.evaluate(candidates, [job_seeds[int(i)] for i in ids],
+                                          task.episodes)
+        fitness = np.array([r.fitness for r in results], dtype=np.float64)
+        self.steps += int(sum(r.steps for r in results))
+        self.invalid += int(sum(r.invalid for r in results))
+        strategy.tell(fitness)
+
+        best = int(np.argmax(fitness))
+        bestsam = float(fitness[best])
+        best_genome = np.concatenate([candidates[best], task.genome_suffix()])
+        if bestsam > self.bestfit:
+            self.bestfit = bestsam
+            self.bestsol = best_genome
+        norm_stats = None
+        if task.pepisodes > 0:
+            collect = []
+            if task.normalizes:
+                self.norm_budget += NORM_EPISODE_SHARE * len(candidates) * task.episodes
+            for _ in range(task.pepisodes):
+                take = task.normalizes and self.norm_collected < self.norm_budget
+                self.norm_collected += int(take)
+                collect.append(take)
+            tests = np.repeat(candidates[best][None, :], task.pepisodes, axis=0)
+            test_results = self.evaluator.evaluate(
+                tests, [seeds.test_seed(self.seed, t) for t in range(task.pepisodes)], 1,
+                collect)
+            self.steps += int(sum(r.steps for r in test_results))
+            self.invalid += int(sum(r.invalid for r in test_results))
+            gfit = float(np.mean([r.fitness for r in test_results]))
+            collected = [r.norm_stats for r in test_results if r.norm_stats is not None]
+            if collected:
+                norm_stats = np.sum(collected, axis=0)
+        else:
+            gfit = bestsam
+        if gfit > self.bestgfit:
+            self.bestgfit = gfit
+            self.bestgsol = best_genome
+        if norm_stats is not None:
+            task.update_normalization(norm_stats)
+            self.evaluator.set_task_state(task.get_state())
+        self.gen += 1
+        self.stat.append(np.array([self.steps, self.bestfit, self.bestgfit, bestsam,
+                                   float(np.mean(fitness)),
+                                   float(np.mean(np.abs(strategy.center)))]))
+
+
+def variant_label(algo: str, algo_opts: dict[str, Any]) -> str:
+    """The paper's name of a variant: CMA-ES, CMA-ES_s, CMA-ES_wd, CMA-ES_swd, …"""
+    sym = int(algo_opts.get("symmetric", 0) or 0) == 1
+    wd = int(algo_opts.get("wdecay", 0) or 0) == 1
+    if algo not in ("CMA-ES", "sNES", "xNES"):
+        return algo
+    suffix = ("s" if sym else "") + ("wd" if wd else "")
+    return f"{algo}_{suffix}" if suffix else algo

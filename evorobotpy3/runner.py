@@ -1,0 +1,201 @@
+"""What ``bin/es.py`` does, as library functions: describe, evolve (grids, replications,
+resume), post-evaluate.  Nothing here prints; messages go to a callback.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import runfiles, seeds
+from .config import Experiment
+from .evaluation import Evaluator, create_evaluator
+from .evoalgo import Progress, Run, RunSummary, variant_label
+from .options import ConfigError
+from .task import Task
+
+__all__ = ["PAPER_VARIANTS", "PostEvaluation", "describe", "evolve", "parse_variants",
+           "post_evaluate"]
+
+#: The paper's 12 variants (§2.4): every ES with/without symmetric sampling and weight decay.
+PAPER_VARIANTS = tuple(f"{es}{suffix}" for es in ("CMA-ES", "sNES", "xNES")
+                       for suffix in ("", "_s", "_wd", "_swd"))
+
+_VARIANT = re.compile(r"^(CMA-ES|sNES|xNES)(?:_(s|wd|swd))?$")
+
+
+def parse_variants(text: str, exp: Experiment) -> list[tuple[str, Experiment]]:
+    """Turn ``all`` or a comma-separated list of variant labels into experiments.
+
+    ``CMA-ES_swd`` means algo CMA-ES with symmetric = 1 and wdecay = 1; other algorithm
+    names (``hillclimber``, ``OpenAI-ES``) are taken as they are.  When a variant's
+    algorithm is the file's, the file's [ALGO] values are kept; otherwise only the loop's
+    options (budget, save interval) carry over and the rest take their defaults.
+    """
+    labels = list(PAPER_VARIANTS) if text.strip() == "all" else [
+        t.strip() for t in text.split(",") if t.strip()]
+    if not labels:
+        raise ConfigError("--variants: give 'all' or a comma-separated list such as "
+                          "CMA-ES,CMA-ES_s")
+    out = []
+    for label in labels:
+        match = _VARIANT.match(label)
+        algo = match.group(1) if match else label
+        overrides = {}
+        if match:
+            suffix = match.group(2) or ""
+            overrides = {"symmetric": int("s" in suffix), "wdecay": int("wd" in suffix)}
+        base = exp if algo == exp.algo else _loop_only(exp)
+        try:
+            variant = base.with_algo(overrides, algo=algo)
+        except ConfigError as err:
+            raise ConfigError(f"--variants {label}: {err.message}", err.file, err.section,
+                              err.option) from None
+        out.append((variant_label(variant.algo, variant.algo_opts), variant))
+    return out
+
+
+def _loop_only(exp: Experiment) -> Experiment:
+    from .evoalgo import LOOP_OPTIONS
+
+    keep = {o.name for o in LOOP_OPTIONS}
+    copy = Experiment(exp.path, exp.environment, exp.algo, exp.strategy_cls, exp.task_spec,
+                      {k: v for k, v in exp.algo_opts.items() if k in keep},
+                      exp.policy_opts, exp.env_opts, exp.sources)
+    return copy
+
+
+def describe(exp: Experiment, task: Task) -> list[str]:
+    """The resolved experiment, for ``--info``."""
+    lines = [f"experiment   {exp.path}", f"environment  {exp.environment}"]
+    lines += [f"             {line}" for line in task.describe()]
+    lines.append(f"parameters   {task.nparams}")
+    k = exp.strategy_cls.evaluations_per_generation(task.nparams, exp.algo_opts)
+    lines.append(f"algorithm    {exp.algo} ({variant_label(exp.algo, exp.algo_opts)})")
+    for section, values in (("ALGO", exp.algo_opts), ("POLICY", exp.policy_opts),
+                            ("ENV", exp.env_opts)):
+        if not values:
+            continue
+        lines.append(f"[{section}]")
+        for name, value in values.items():
+            lines.append(f"  {name:<20} {value!s:<14} ({exp.sources.get((section, name), '?')})")
+    budget = int(round(exp.algo_opts["maxmsteps"] * 1e6))
+    lines.append(f"evaluations  {k} per generation x {task.episodes} episode(s), "
+                 f"post-evaluation {task.pepisodes} episode(s)")
+    lines.append(f"budget       {budget} environment steps "
+                 f"(maxmsteps {exp.algo_opts['maxmsteps']})")
+    return lines
+
+
+@dataclass
+class RunOutcome:
+    """What happened to one replication."""
+
+    seed: int
+    folder: Path
+    status: str  # "finished", "skipped", "interrupted"
+    summary: RunSummary | None
+
+
+def _finished(paths: runfiles.RunPaths, exp: Experiment) -> bool:
+    try:
+        payload = json.loads(paths.json.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return bool(payload.get("finished")) and payload.get("fingerprint") == exp.fingerprint()
+
+
+def evolve(exp: Experiment, run_seeds: Sequence[int], folder: Path, workers: int = 1,
+           resume: bool = False, force: bool = False,
+           progress: Callable[[Progress], None] | None = None,
+           notify: Callable[[str], None] = lambda _m: None,
+           stop: Callable[[], bool] = lambda: False,
+           evaluator: Evaluator | None = None) -> Iterator[RunOutcome]:
+    """Run the replications ``run_seeds`` into ``folder``; yields one outcome per seed.
+
+    Existing runs are never overwritten silently: a finished run of the same experiment is
+    skipped; an interrupted one needs ``resume`` (continue) or ``force`` (start again).
+    """
+    folder = Path(folder)
+    task = exp.build_task()
+    own_evaluator = evaluator is None
+    if evaluator is None:
+        evaluator = create_evaluator(exp, task, workers)
+    fresh_state = {k: np.array(v, copy=True) for k, v in task.get_state().items()}
+    try:
+        for seed in run_seeds:
+            paths = runfiles.RunPaths(folder, seed)
+            if _finished(paths, exp) and not force:
+                notify(f"Seed {seed}: already finished in {folder}, skipped")
+                yield RunOutcome(seed, folder, "skipped", None)
+                continue
+            exists = paths.checkpoint.exists() or paths.stat.exists()
+            if exists and not (resume or force):
+                raise ConfigError(f"{folder}: seed {seed} has an unfinished run; use --resume "
+                                  "to continue it or --force to start it again")
+            if force and not resume:
+                for stale in (paths.checkpoint, paths.json, paths.fit, paths.stat, paths.best,
+                              paths.bestg):
+                    stale.unlink(missing_ok=True)
+            task.set_state(fresh_state)
+            evaluator.set_task_state(task.get_state())
+            run = Run(exp, task, seed, folder, evaluator, progress)
+            run.should_stop = stop
+            if resume and paths.checkpoint.exists():
+                run.load_checkpoint()
+                notify(f"Seed {seed}: resuming at generation {run.gen}, {run.steps} steps")
+            summary = run.run()
+            status = "finished" if summary.steps >= run.budget else "interrupted"
+            yield RunOutcome(seed, folder, status, summary)
+            if status == "interrupted":
+                return
+    finally:
+        if own_evaluator:
+            evaluator.close()
+        task.close()
+
+
+@dataclass
+class PostEvaluation:
+    """Fitness of each test episode of a saved genome."""
+
+    fitness: list[float]
+    steps: list[int]
+
+    @property
+    def mean(self) -> float:
+        return float(np.mean(self.fitness))
+
+
+def load_genome(task: Task, path: Path, folder: Path | None = None) -> np.ndarray:
+    """Load a saved genome (path as given, else inside ``folder``) and apply its suffix."""
+    candidate = Path(path)
+    if not candidate.exists() and folder is not None and (Path(folder) / path).exists():
+        candidate = Path(folder) / path
+    array = runfiles.load_array(candidate)
+    try:
+        return task.split_genome(array)
+    except ValueError as err:
+        raise ValueError(f"{candidate}: {err}") from None
+
+
+def post_evaluate(exp: Experiment, task: Task, params: np.ndarray, run_seed: int,
+                  episodes: int | None = None) -> PostEvaluation:
+    """Evaluate ``params`` on the run's fixed test episodes (pepisodes, else episodes)."""
+    n = episodes or task.pepisodes or task.episodes
+    results = [task.evaluate(params, seeds.test_seed(run_seed, t), 1) for t in range(n)]
+    return PostEvaluation([r.fitness for r in results], [r.steps for r in results])
+
+
+def copy_ini(exp: Experiment, folder: Path) -> None:
+    """Keep a copy of the experiment file next to the results (once)."""
+    target = Path(folder) / Path(exp.path).name
+    if not target.exists():
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(exp.path, target)
