@@ -1,0 +1,490 @@
+"""PyBullet HalfCheetah and Hopper as Gymnasium environments (paper §2.2, Table 3).
+
+Four environments, registered by :func:`register` under the ``evorobotpy3`` namespace:
+
+* ``evorobotpy3/HalfCheetahBulletEnv-v5`` (:class:`HalfCheetahEvolutionEnv`): reward
+  ``progress - 0.1 * joints_at_limit`` (Eq. 4), terminated when the robot is "not alive"
+  (|pitch| >= 1 rad, or a thigh or shin touched the floor).
+* ``evorobotpy3/HopperBulletEnv-v5`` (:class:`HopperEvolutionEnv`): reward ``progress`` (Eq. 5),
+  terminated when torso z <= 0.8 m or |pitch| >= 1 rad (or a non-finite observation).
+* ``evorobotpy3/HalfCheetahBulletEnv-v0`` / ``HopperBulletEnv-v0`` (:class:`HalfCheetahStandardEnv`,
+  :class:`HopperStandardEnv`): the standard PyBullet rewards ``alive + progress + electricity +
+  joints_at_limit_cost`` for comparison with reinforcement-learning results.  HalfCheetah-v0
+  never terminates (only a non-finite observation ends it).
+
+All four share one physics world, identical to the roboschool-derived ``pybullet_envs`` code
+(see ``facts/locomotion.md``): gravity 9.8, one ``stepSimulation`` per step with
+``fixedTimeStep = 0.0165`` and 4 substeps, 5 solver iterations, contact ERP 0.9,
+``plane_stadium.sdf`` + ``mjcf/half_cheetah.xml`` or ``mjcf/hopper.xml``, torques
+``power * coefficient * clip(a, -1, 1)``, reset noise U(-0.1, 0.1) rad on the actuated joints
+drawn from the env's ``np_random``.  Observation (26 or 15 float32 values, clipped to ±5):
+``[z - z_init, sin(angle_to_target), cos(angle_to_target), 0.3 vx, 0.3 vy, 0.3 vz, roll, pitch,
+(joint position scaled to its range, 0.1 * joint speed) per joint, foot contact flags]``.
+
+The per-step Python work is small: one batched query each for joint states, link states and
+contacts, precomputed index arrays, no per-part objects.
+
+Quirks of the reference that are **kept**, because they define the task (the paper's fitness
+values depend on them):
+
+* progress is the speed of the centroid of *all* parts -- every link of the multibody
+  (massless dummy links included) plus the floor body at the origin -- measured as
+  ``(dist_old - dist_new) / dt`` towards a target 1 km along +x;
+* foot-contact flags are refreshed after the observation is built, so the observation and the
+  HalfCheetah alive test see the previous step's contacts (all zero at reset and at step 1);
+* the joints-at-limit count uses the unclipped scaled position, |p| > 0.99 (HalfCheetah's
+  ffoot range excludes 0, so one joint is "at limit" from the start);
+* the termination rules above, including HalfCheetah-v5 ignoring a non-finite observation;
+* the v0 electricity cost uses the raw (unclipped) action.
+
+Quirk that is **fixed** by default: on the first episode of a fresh reference env the reset
+potential is computed before the floor joins the parts, which adds a one-off offset of a few
+hundredths to the first step's progress.  It depends on whether the env instance is fresh, so
+it would make a fitness depend on which worker evaluated it; we always include the floor.
+``legacy_first_potential=True`` reproduces the offset exactly (used by the parity test against
+pybullet-envs-gymnasium).  Also fixed: ``reset(seed=...)`` is honoured (the evorobotpy3 copy
+ignored it), and nothing is printed.
+
+Constructor options (keyword arguments, settable from an ``[ENV]`` section by a task that
+passes them to ``gymnasium.make``):
+
+* ``render_mode``: ``None``, ``"rgb_array"`` (offscreen TinyRenderer image following the robot)
+  or ``"human"`` (PyBullet GUI window, needs a display);
+* ``render_width``, ``render_height``: rgb_array image size in pixels (default 320 x 240);
+* ``legacy_first_potential``: reproduce the reference's first-episode progress offset.
+
+``reset(options=...)`` accepts and ignores options.  ``info`` holds ``progress`` (the
+centroid speed of the step, in m/s) and ``joints_at_limit``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import gymnasium
+import numpy as np
+import pybullet
+import pybullet_data
+
+__all__ = [
+    "HalfCheetahEvolutionEnv",
+    "HalfCheetahStandardEnv",
+    "HopperEvolutionEnv",
+    "HopperStandardEnv",
+    "LocomotionEnv",
+    "register",
+]
+
+TIMESTEP = 0.0165 / 4  # Bullet's internal substep (s)
+SUBSTEPS = 4  # substeps run by one stepSimulation call
+DT = TIMESTEP * SUBSTEPS  # control period (s); progress is metres per DT divided by DT
+GRAVITY = 9.8
+SOLVER_ITERATIONS = 5
+CONTACT_ERP = 0.9
+TARGET_X, TARGET_Y = 1e3, 0.0  # the walk target, 1 km along +x
+RESET_NOISE = 0.1  # actuated joints start at U(-0.1, 0.1) rad
+LOAD_FLAGS = (pybullet.URDF_USE_SELF_COLLISION
+              | pybullet.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
+              | pybullet.URDF_GOOGLEY_UNDEFINED_COLORS)
+
+
+@dataclass(frozen=True)
+class RobotModel:
+    """What distinguishes one robot: MJCF file, torque scaling and tracked contact links."""
+
+    xml: str
+    power: float
+    coefficients: dict[str, float]  # per actuated joint name; missing joints get 100
+    feet: tuple[str, ...]  # links whose floor contact is observed, in observation order
+    obs_dim: int
+    act_dim: int
+
+
+HALF_CHEETAH = RobotModel(
+    xml="half_cheetah.xml", power=0.90,
+    coefficients={"bthigh": 120.0, "bshin": 90.0, "bfoot": 60.0, "fthigh": 140.0, "fshin": 60.0,
+                  "ffoot": 30.0},
+    feet=("ffoot", "fshin", "fthigh", "bfoot", "bshin", "bthigh"), obs_dim=26, act_dim=6)
+
+HOPPER = RobotModel(xml="hopper.xml", power=0.75, coefficients={}, feet=("foot",),
+                    obs_dim=15, act_dim=3)
+
+
+class LocomotionEnv(gymnasium.Env):
+    """A planar PyBullet walker: physics, observation, contacts and rendering.
+
+    Subclasses choose the robot (:attr:`model`) and define :meth:`_is_alive`,
+    :meth:`_terminated` and :meth:`_reward`.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"],
+                                          "render_fps": 60}
+    model: ClassVar[RobotModel]
+    _keeps_joint_speeds: ClassVar[bool] = False  # the standard reward needs unclipped speeds
+
+    def __init__(self, render_mode: str | None = None, render_width: int = 320,
+                 render_height: int = 240, legacy_first_potential: bool = False) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                             f"not {render_mode!r}")
+        self.render_mode = render_mode
+        self.render_width = int(render_width)
+        self.render_height = int(render_height)
+        self.legacy_first_potential = bool(legacy_first_potential)
+        high = np.ones(self.model.act_dim, dtype=np.float32)
+        self.action_space = gymnasium.spaces.Box(-high, high, dtype=np.float32)
+        inf = np.full(self.model.obs_dim, np.inf, dtype=np.float32)
+        self.observation_space = gymnasium.spaces.Box(-inf, inf, dtype=np.float32)
+        self._client = -1
+        self._snapshot = -1
+        self._no_contacts = [0.0] * len(self.model.feet)
+        self._contacts = list(self._no_contacts)  # flags as Python floats (cheap to test)
+        self._contact_start = 8 + 2 * self.model.act_dim
+        self._position_slots = slice(8, self._contact_start, 2)
+        self._unclipped_joints: np.ndarray | None = None
+        self._joints_at_limit = 0
+        self._initial_z: float | None = None
+        self._potential = 0.0
+        self._torso_xyz = (0.0, 0.0, 0.0)
+        self._rpy = (0.0, 0.0, 0.0)
+
+    # ----------------------------------------------------------------------------- world
+    def _connect(self) -> None:
+        """Create the physics client, load floor and robot, build the index arrays."""
+        if self.render_mode == "human":
+            if os.name == "posix" and not os.environ.get("DISPLAY") \
+                    and not os.environ.get("WAYLAND_DISPLAY"):
+                raise RuntimeError("render_mode='human' opens the PyBullet GUI, which needs a "
+                                   "display (DISPLAY is not set); use render_mode='rgb_array' "
+                                   "to record frames instead")
+            self._client = pybullet.connect(pybullet.GUI)
+            pybullet.configureDebugVisualizer(pybullet.COV_ENABLE_GUI, 0,
+                                              physicsClientId=self._client)
+        else:
+            self._client = pybullet.connect(pybullet.DIRECT)
+        if self._client < 0:
+            raise RuntimeError("could not connect to the PyBullet physics server")
+        cid = self._client
+        pybullet.resetSimulation(physicsClientId=cid)
+        pybullet.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=cid)
+        self._apply_physics_parameters()
+        data = pybullet_data.getDataPath()
+        self._floor = pybullet.loadSDF(os.path.join(data, "plane_stadium.sdf"),
+                                       physicsClientId=cid)[0]
+        pybullet.changeDynamics(self._floor, -1, lateralFriction=0.8, restitution=0.5,
+                                physicsClientId=cid)
+        self._robot = pybullet.loadMJCF(os.path.join(data, "mjcf", self.model.xml),
+                                        flags=LOAD_FLAGS, physicsClientId=cid)[0]
+        self._index_robot()
+        self._floor_x, self._floor_y = pybullet.getBasePositionAndOrientation(
+            self._floor, physicsClientId=cid)[0][:2]
+
+    def _index_robot(self) -> None:
+        """Switch off the default motors and record actuated joints, limits, links."""
+        cid, body = self._client, self._robot
+        n_joints = pybullet.getNumJoints(body, physicsClientId=cid)
+        actuated, lows, highs, coefs, link_of = [], [], [], [], {}
+        for j in range(n_joints):
+            pybullet.setJointMotorControl2(body, j, pybullet.POSITION_CONTROL, positionGain=0.1,
+                                           velocityGain=0.1, force=0, physicsClientId=cid)
+            info = pybullet.getJointInfo(body, j, physicsClientId=cid)
+            joint_name, link_name = info[1].decode(), info[12].decode()
+            link_of[link_name] = j
+            if joint_name.startswith("ignore") or joint_name.startswith("jointfix"):
+                continue
+            actuated.append(j)
+            lows.append(info[8])
+            highs.append(info[9])
+            coefs.append(self.model.coefficients.get(joint_name, 100.0))
+        if len(actuated) != self.model.act_dim:
+            raise RuntimeError(f"{self.model.xml}: found {len(actuated)} actuated joints, "
+                               f"expected {self.model.act_dim}")
+        self._actuated = actuated
+        self._links = list(range(n_joints))  # every link is a "part" of the centroid
+        self._torso = link_of["torso"]
+        self._low = lows
+        self._range = [high - low for low, high in zip(lows, highs, strict=True)]
+        self._max_torque = [self.model.power * c for c in coefs]
+        self._foot_slot = {link_of[name]: slot for slot, name in enumerate(self.model.feet)}
+        self._zero_targets = [[0.0]] * len(actuated)
+
+    def _apply_physics_parameters(self) -> None:
+        """Gravity, contact ERP, time step, substeps and solver iterations (on every reset)."""
+        cid = self._client
+        pybullet.setGravity(0, 0, -GRAVITY, physicsClientId=cid)
+        pybullet.setDefaultContactERP(CONTACT_ERP, physicsClientId=cid)
+        pybullet.setPhysicsEngineParameter(fixedTimeStep=DT, numSolverIterations=SOLVER_ITERATIONS,
+                                           numSubSteps=SUBSTEPS, physicsClientId=cid)
+
+    # ----------------------------------------------------------------------------- state
+    def _observe(self, floor_in_parts: bool = True) -> np.ndarray:
+        """Read the robot state and build the observation; updates the distance to target.
+
+        Scaled joint values are formed in Python floats and cast to float32 once, which
+        rounds exactly as the reference's float32 arrays do.
+        """
+        cid, body = self._client, self._robot
+        joints = pybullet.getJointStates(body, self._actuated, physicsClientId=cid)
+        links = pybullet.getLinkStates(body, self._links, computeLinkVelocity=1,
+                                       physicsClientId=cid)
+        sum_x = sum_y = 0.0
+        for state in links:
+            position = state[0]
+            sum_x += position[0]
+            sum_y += position[1]
+        n_parts = len(links)
+        if floor_in_parts:
+            sum_x += self._floor_x
+            sum_y += self._floor_y
+            n_parts += 1
+        centre_x, centre_y = sum_x / n_parts, sum_y / n_parts
+        torso = links[self._torso]
+        self._torso_xyz = torso[0]
+        z = torso[0][2]
+        if self._initial_z is None:
+            self._initial_z = z
+        roll, pitch, yaw = self._rpy = pybullet.getEulerFromQuaternion(torso[1])
+        dx, dy = TARGET_X - centre_x, TARGET_Y - centre_y
+        self._distance = math.sqrt(dy * dy + dx * dx)
+        angle_to_target = math.atan2(dy, dx) - yaw
+        vx, vy, vz = torso[6]
+        cos_yaw, sin_yaw = math.cos(yaw), math.sin(yaw)
+        values = [z - self._initial_z, math.sin(angle_to_target), math.cos(angle_to_target),
+                  0.3 * (cos_yaw * vx + sin_yaw * vy), 0.3 * (cos_yaw * vy - sin_yaw * vx),
+                  0.3 * vz, roll, pitch]
+        for state, low, span in zip(joints, self._low, self._range, strict=True):
+            values.append(2 * (state[0] - low) / span - 1.0)
+            values.append(0.1 * state[1])
+        values.extend(self._contacts)
+        obs = np.array(values, dtype=np.float32)
+        self._unclipped_joints = obs[8:self._contact_start].copy() if self._keeps_joint_speeds \
+            else None
+        np.minimum(obs, 5.0, out=obs)
+        np.maximum(obs, -5.0, out=obs)
+        # |scaled position| > 0.99 in float32, as the reference counts; clipping at 5 cannot
+        # change the outcome of that test
+        self._joints_at_limit = int(np.count_nonzero(np.absolute(obs[self._position_slots]) > 0.99))
+        return obs
+
+    def _observation_is_finite(self, obs: np.ndarray) -> bool:
+        """After clipping only NaN can remain non-finite, and a sum of 26 values in [-5, 5]
+        is NaN exactly when one of them is."""
+        return not math.isnan(np.add.reduce(obs))
+
+    def _refresh_contacts(self) -> None:
+        """Set each tracked link's flag to 1 if it touches the floor's base, else 0."""
+        contacts = self._contacts
+        contacts[:] = self._no_contacts
+        slot_of = self._foot_slot
+        for point in pybullet.getContactPoints(bodyA=self._robot, bodyB=self._floor,
+                                               physicsClientId=self._client):
+            if point[4] == -1:
+                slot = slot_of.get(point[3])
+                if slot is not None:
+                    contacts[slot] = 1.0
+
+    def _randomize_joints(self) -> None:
+        """Actuated joints to U(-0.1, 0.1) rad with zero speed, motors off again."""
+        cid, body = self._client, self._robot
+        angles = self.np_random.uniform(low=-RESET_NOISE, high=RESET_NOISE,
+                                        size=len(self._actuated))
+        pybullet.resetJointStatesMultiDof(body, self._actuated,
+                                          targetValues=[[a] for a in angles.tolist()],
+                                          targetVelocities=self._zero_targets, physicsClientId=cid)
+        n = len(self._actuated)
+        pybullet.setJointMotorControlArray(body, self._actuated, pybullet.POSITION_CONTROL,
+                                           targetPositions=[0.0] * n, targetVelocities=[0.0] * n,
+                                           positionGains=[0.1] * n, velocityGains=[0.1] * n,
+                                           forces=[0.0] * n, physicsClientId=cid)
+
+    # ----------------------------------------------------------------------------- API
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode; ``seed`` reseeds the posture noise, ``options`` is ignored."""
+        super().reset(seed=seed)
+        first = self._client < 0
+        if first:
+            self._connect()
+        else:
+            pybullet.restoreState(self._snapshot, physicsClientId=self._client)
+            self._apply_physics_parameters()
+        self._randomize_joints()
+        self._contacts[:] = self._no_contacts
+        self._initial_z = None
+        obs = self._observe(not (first and self.legacy_first_potential))
+        self._potential = -self._distance / DT
+        if first:
+            self._snapshot = pybullet.saveState(physicsClientId=self._client)
+        if self.render_mode == "human":
+            self._follow_with_gui_camera()
+        return obs, {}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Apply torques, advance 0.0165 s, return (obs, reward, terminated, False, info)."""
+        if self._client < 0:
+            raise RuntimeError("call reset() before step()")
+        action = np.asarray(action)
+        if action.shape != (self.model.act_dim,):
+            raise ValueError(f"action must have shape ({self.model.act_dim},), got {action.shape}")
+        torques = []
+        for max_torque, a in zip(self._max_torque, action.tolist(), strict=True):
+            if not math.isfinite(a):
+                raise ValueError(f"action contains a non-finite value: {action}")
+            torques.append(max_torque * (-1.0 if a < -1.0 else 1.0 if a > 1.0 else a))
+        cid = self._client
+        pybullet.setJointMotorControlArray(self._robot, self._actuated, pybullet.TORQUE_CONTROL,
+                                           forces=torques, physicsClientId=cid)
+        pybullet.stepSimulation(physicsClientId=cid)
+        obs = self._observe()
+        alive = self._is_alive(obs)
+        finite = self._observation_is_finite(obs)
+        potential_old = self._potential
+        self._potential = -self._distance / DT
+        progress = float(self._potential - potential_old)
+        self._refresh_contacts()
+        reward = self._reward(alive, progress, action)
+        terminated = self._terminated(alive, finite)
+        if self.render_mode == "human":
+            self._follow_with_gui_camera()
+            time.sleep(DT)
+        return obs, reward, terminated, False, {"progress": progress,
+                                                "joints_at_limit": self._joints_at_limit}
+
+    def _torso_height(self, obs: np.ndarray) -> float:
+        """Torso z as the reference computes it: float32 observation + initial height."""
+        return float(obs[0]) + self._initial_z
+
+    def _is_alive(self, obs: np.ndarray) -> bool:
+        raise NotImplementedError
+
+    def _terminated(self, alive: bool, finite: bool) -> bool:
+        raise NotImplementedError
+
+    def _reward(self, alive: bool, progress: float, action: np.ndarray) -> float:
+        raise NotImplementedError
+
+    def _standard_reward(self, alive: bool, progress: float, action: np.ndarray) -> float:
+        """alive + progress + electricity + joints-at-limit cost (+ a feet-collision cost of 0)."""
+        joint_speeds = self._unclipped_joints[1::2]
+        electricity = -2.0 * float(np.abs(action * joint_speeds).mean())
+        electricity += -0.1 * float(np.square(action).mean())
+        limit_cost = float(-0.1 * self._joints_at_limit)
+        return sum([1.0 if alive else -1.0, progress, electricity, limit_cost, 0.0])
+
+    # ----------------------------------------------------------------------------- rendering
+    def render(self) -> np.ndarray | None:
+        """rgb_array: an (H, W, 3) uint8 side view following the torso; human: nothing."""
+        if self.render_mode != "rgb_array":
+            return None
+        if self._client < 0:
+            return np.full((self.render_height, self.render_width, 3), 255, dtype=np.uint8)
+        cid = self._client
+        x, _, z = self._torso_xyz
+        view = pybullet.computeViewMatrixFromYawPitchRoll(
+            cameraTargetPosition=[x, 0.0, 0.4], distance=2.5, yaw=0.0, pitch=-15.0, roll=0.0,
+            upAxisIndex=2, physicsClientId=cid)
+        projection = pybullet.computeProjectionMatrixFOV(
+            fov=60.0, aspect=self.render_width / self.render_height, nearVal=0.1, farVal=100.0,
+            physicsClientId=cid)
+        _, _, pixels, _, _ = pybullet.getCameraImage(
+            self.render_width, self.render_height, viewMatrix=view, projectionMatrix=projection,
+            renderer=pybullet.ER_TINY_RENDERER, flags=pybullet.ER_NO_SEGMENTATION_MASK,
+            physicsClientId=cid)
+        image = np.asarray(pixels, dtype=np.uint8).reshape(self.render_height, self.render_width, 4)
+        return np.ascontiguousarray(image[:, :, :3])
+
+    def _follow_with_gui_camera(self) -> None:
+        x, _, _ = self._torso_xyz
+        pybullet.resetDebugVisualizerCamera(2.5, 0.0, -15.0, [x, 0.0, 0.4],
+                                            physicsClientId=self._client)
+
+    def close(self) -> None:
+        """Disconnect the physics client (the env can be reset again afterwards)."""
+        if self._client >= 0:
+            try:
+                pybullet.disconnect(physicsClientId=self._client)
+            except pybullet.error:
+                pass
+        self._client = -1
+        self._snapshot = -1
+
+
+class _HalfCheetah(LocomotionEnv):
+    model = HALF_CHEETAH
+    def _is_alive(self, obs: np.ndarray) -> bool:
+        # slots 1, 2, 4, 5 = fshin, fthigh, bshin, bthigh (feet may touch); these are still
+        # the previous step's flags
+        contacts = self._contacts
+        return (abs(self._rpy[1]) < 1.0 and not contacts[1] and not contacts[2]
+                and not contacts[4] and not contacts[5])
+
+
+class _Hopper(LocomotionEnv):
+    model = HOPPER
+
+    def _is_alive(self, obs: np.ndarray) -> bool:
+        return self._torso_height(obs) > 0.8 and abs(self._rpy[1]) < 1.0
+
+
+class HalfCheetahEvolutionEnv(_HalfCheetah):
+    """HalfCheetah-v5: reward progress - 0.1 x joints at limit; ends when not alive."""
+
+    def _terminated(self, alive: bool, finite: bool) -> bool:
+        return not alive
+
+    def _reward(self, alive: bool, progress: float, action: np.ndarray) -> float:
+        return progress - 0.1 * self._joints_at_limit
+
+
+class HalfCheetahStandardEnv(_HalfCheetah):
+    """HalfCheetah-v0: the standard PyBullet reward; never terminates on its own."""
+
+    _keeps_joint_speeds = True
+
+    def _terminated(self, alive: bool, finite: bool) -> bool:
+        return not finite
+
+    def _reward(self, alive: bool, progress: float, action: np.ndarray) -> float:
+        return self._standard_reward(alive, progress, action)
+
+
+class HopperEvolutionEnv(_Hopper):
+    """Hopper-v5: reward progress; ends when z <= 0.8 or |pitch| >= 1."""
+
+    def _terminated(self, alive: bool, finite: bool) -> bool:
+        return not (alive and finite)
+
+    def _reward(self, alive: bool, progress: float, action: np.ndarray) -> float:
+        return progress
+
+
+class HopperStandardEnv(_Hopper):
+    """Hopper-v0: the standard PyBullet reward, same termination as v5."""
+
+    _keeps_joint_speeds = True
+
+    def _terminated(self, alive: bool, finite: bool) -> bool:
+        return not (alive and finite)
+
+    def _reward(self, alive: bool, progress: float, action: np.ndarray) -> float:
+        return self._standard_reward(alive, progress, action)
+
+
+ENV_IDS = {
+    "evorobotpy3/HalfCheetahBulletEnv-v5": "HalfCheetahEvolutionEnv",
+    "evorobotpy3/HopperBulletEnv-v5": "HopperEvolutionEnv",
+    "evorobotpy3/HalfCheetahBulletEnv-v0": "HalfCheetahStandardEnv",
+    "evorobotpy3/HopperBulletEnv-v0": "HopperStandardEnv",
+}
+
+
+def register() -> None:
+    """Register the four ids with Gymnasium (idempotent; 1000-step time limit)."""
+    for env_id, class_name in ENV_IDS.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=f"environments.locomotion:{class_name}",
+                               max_episode_steps=1000)
