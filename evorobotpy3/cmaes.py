@@ -1,1 +1,224 @@
-"""Placeholder: implemented in the ES-variants issue."""
+"""CMA-ES with optional symmetric (mirrored) sampling and weight decay (paper Algorithm A1).
+
+(μ/μ_w, λ)-CMA-ES with cumulative step-size adaptation, rank-one and rank-μ covariance
+updates, as in Hansen's tutorial (arXiv:1604.00772, "The CMA Evolution Strategy: A
+Tutorial", Table 1 and eqs. 39–58, without negative/active weights).  The paper's
+Algorithm A1 says "≈" or "as in [13]" for its constants; we use the tutorial's values.
+
+Update rule, one generation (k candidates, fitness maximised)::
+
+    z_j ~ N(0, I),  y_j = B D z_j,  x_j = θ + σ y_j                     (j = 1..λ)
+    symmetric = 1: candidates θ + σ y_j and θ − σ y_j (rows 2j, 2j+1), k = 2λ
+    w = log-rank weights of the k candidates (best μ = ⌊k/2⌋ positive, Σw = 1)
+    mirrored: each pair folds to  a_j = w(+) − w(−)  and  b_j = w(+) + w(−)
+    plain:    a_j = b_j = w_j
+    y_w = Σ a_j y_j,  z_w = Σ a_j z_j
+    θ   ← θ + c_m σ y_w
+    p_σ ← (1 − c_σ) p_σ + √(c_σ(2 − c_σ) μ_eff) B z_w                 (= C^-1/2 y_w)
+    h_σ = ‖p_σ‖ / √(1 − (1 − c_σ)^(2g)) < (1.4 + 2/(d+1)) E‖N(0,I)‖    (g = generations)
+    p_c ← (1 − c_c) p_c + h_σ √(c_c(2 − c_c) μ_eff) y_w
+    C   ← (1 − c1 − c_μ + c1 (1 − h_σ) c_c (2 − c_c)) C + c1 p_c p_cᵀ + c_μ Σ b_j y_j y_jᵀ
+    σ   ← σ exp((c_σ / d_σ)(‖p_σ‖ / E‖N(0,I)‖ − 1))
+    wdecay = 1: θ ← θ − σ·0.005·θ    (σ after its update; Algorithm A1 lines 15–16)
+
+A mirrored population is ranked as one population of 2λ: μ = λ and the weights, μ_eff
+and every constant derived from them are those of a population of 2λ.  Because
+(−y)(−y)ᵀ = y yᵀ, the rank-μ term only sees how much weight each pair received.  The σ
+update is not corrected for the small downward bias of mirrored selection (Brockhoff et
+al., PPSN 2010); the paper does not correct it either.
+
+Differences from the reference implementation that are deliberate (its bugs, see
+facts/algorithms.md §2.1): the rank-μ term uses y = (x − θ)/σ; h_σ uses the generation
+count; the symmetric eigendecomposition ``eigh`` is refreshed lazily, every
+1/(10 d (c1 + c_μ)) generations (tutorial, §B.2), rather than a full ``eig`` each
+generation.  Only two d×d matrices are kept: C and its eigenvectors B (D is a vector).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .denseops import gemm_update
+from .esoptions import SAMPLESIZE, SYMMETRIC, WDECAY, positive_rate, resolve_options, sample_count
+from .options import ConfigError, Option
+from .ranking import cma_log_table, fold_pairs, rank_values
+from .registry import register_strategy
+from .sampling import gaussian_directions, mirror, pair_seed_ids, weight_decay
+from .strategy import Strategy
+
+__all__ = ["CMAES", "cma_constants"]
+
+
+def _auto_or_unit(value: float) -> str | None:
+    if value == -1 or 0.0 <= value <= 1.0:
+        return None
+    return f"must be -1 (tutorial formula) or in [0, 1], got {value}"
+
+
+def _auto_or_positive(value: float) -> str | None:
+    if value == -1 or value > 0.0:
+        return None
+    return f"must be -1 (tutorial formula) or > 0, got {value}"
+
+
+def _tutorial(name: str, doc: str, check: Any = _auto_or_unit,
+              allowed: str = "-1 (auto) or a number in [0, 1]") -> Option:
+    return Option(name, float, -1.0, doc + "; -1 = Hansen's tutorial formula (arXiv:1604.00772)",
+                  check=check, allowed=allowed)
+
+
+def cma_constants(d: int, mueff: float, opts: Mapping[str, Any]) -> dict[str, float]:
+    """The strategy constants of the tutorial (arXiv:1604.00772, Table 1), with overrides.
+
+    ``opts`` values of -1 select the formula:
+    c_σ = (μ_eff + 2)/(d + μ_eff + 5); d_σ = 1 + 2 max(0, √((μ_eff − 1)/(d + 1)) − 1) + c_σ;
+    c_c = (4 + μ_eff/d)/(d + 4 + 2 μ_eff/d); c1 = 2/((d + 1.3)² + μ_eff);
+    c_μ = min(1 − c1, 2 (μ_eff − 2 + 1/μ_eff)/((d + 2)² + μ_eff)).
+    """
+    def pick(name: str, formula: float) -> float:
+        value = float(opts.get(name, -1.0))
+        return formula if value == -1 else value
+
+    cs = pick("cs", (mueff + 2.0) / (d + mueff + 5.0))
+    damps = pick("damps", 1.0 + 2.0 * max(0.0, np.sqrt((mueff - 1.0) / (d + 1.0)) - 1.0) + cs)
+    cc = pick("cc", (4.0 + mueff / d) / (d + 4.0 + 2.0 * mueff / d))
+    c1 = pick("c1", 2.0 / ((d + 1.3) ** 2 + mueff))
+    cmu = pick("cmu", min(1.0 - c1, 2.0 * (mueff - 2.0 + 1.0 / mueff) / ((d + 2.0) ** 2 + mueff)))
+    return {"cs": cs, "damps": damps, "cc": cc, "c1": c1, "cmu": cmu}
+
+
+@register_strategy
+class CMAES(Strategy):
+    """CMA-ES (μ/μ_w, λ) with the paper's symmetric and weight-decay variants.
+
+    State: centre ``theta``, step size ``sigma``, covariance ``C`` with its lazily updated
+    eigendecomposition C = B diag(D²) Bᵀ, paths ``ps``/``pc``, the generation counter and
+    the generation of the last decomposition, and the directions of the pending ask.
+    """
+
+    name = "CMA-ES"
+    options = (
+        SAMPLESIZE, SYMMETRIC, WDECAY,
+        positive_rate("sigma0", 0.5, "initial step size σ0 (Table 6 StepSize)"),
+        positive_rate("eta_theta", 1.0, "learning rate c_m of the centre θ (Table 6 η_θ)"),
+        Option("mu", int, 0, "parents μ; 0 = half of the evaluated population", low=0),
+        _tutorial("cs", "cumulation rate c_σ of the step-size path (Table 6 η_σ)"),
+        _tutorial("damps", "damping d_σ of the step-size update", check=_auto_or_positive,
+                  allowed="-1 (auto) or a number > 0"),
+        _tutorial("cc", "cumulation rate c_c of the covariance path"),
+        _tutorial("c1", "learning rate c1 of the rank-one update"),
+        _tutorial("cmu", "learning rate c_μ of the rank-μ update"),
+        Option("eigen_gap", float, 0.0,
+               "generations between eigendecompositions; 0 = 1/(10 d (c1 + c_μ)) (tutorial)",
+               low=0.0, allowed="0 (auto) or a number > 0"),
+    )
+    state_fields = ("theta", "sigma", "C", "B", "D", "ps", "pc", "generation",
+                    "eigen_generation", "directions", "steps", "asked")
+
+    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
+        super().__init__(x0, opts)
+        o = resolve_options(self.options, opts)
+        d = self.d
+        self.symmetric = bool(o["symmetric"])
+        self.wdecay = bool(o["wdecay"])
+        self.lam = sample_count(d, o["samplesize"])
+        self.k = 2 * self.lam if self.symmetric else self.lam
+        if o["mu"] > self.k:
+            raise ConfigError(f"mu = {o['mu']} exceeds the {self.k} candidates per generation",
+                              section="ALGO", option="mu")
+        self.mu = o["mu"] if o["mu"] else self.k // 2
+        base = None if not o["mu"] else float(np.log(self.mu + 0.5))
+        self.weight_table = cma_log_table(self.k, self.mu, base)
+        w = self.weight_table[: self.mu] / self.weight_table.sum()
+        self.mueff = float(1.0 / np.sum(w * w))
+        consts = cma_constants(d, self.mueff, o)
+        self.cs, self.damps, self.cc = consts["cs"], consts["damps"], consts["cc"]
+        self.c1, self.cmu = consts["c1"], consts["cmu"]
+        if self.c1 + self.cmu > 1.0:
+            raise ConfigError(f"c1 + cmu = {self.c1 + self.cmu:g} must not exceed 1",
+                              section="ALGO", option="cmu")
+        self.cm = float(o["eta_theta"])
+        self.chin = float(np.sqrt(d) * (1.0 - 1.0 / (4.0 * d) + 1.0 / (21.0 * d * d)))
+        rate = self.c1 + self.cmu
+        self.eigen_every = (o["eigen_gap"] if o["eigen_gap"] > 0
+                            else (1.0 / (10.0 * d * rate) if rate > 0 else np.inf))
+        self.theta = self.x0.copy()
+        self.sigma = float(o["sigma0"])
+        self.C = np.eye(d)
+        self.B = np.eye(d)
+        self.D = np.ones(d)
+        self.ps = np.zeros(d)
+        self.pc = np.zeros(d)
+        self.generation = 0
+        self.eigen_generation = 0
+        self.directions = np.zeros((self.lam, d))
+        self.steps = np.zeros((self.lam, d))
+        self.asked = False
+
+    @classmethod
+    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any]) -> int:
+        o = resolve_options(cls.options, opts)
+        lam = sample_count(d, o["samplesize"])
+        return 2 * lam if o["symmetric"] else lam
+
+    @property
+    def center(self) -> np.ndarray:
+        return self.theta
+
+    def ask(self, rng: np.random.Generator) -> np.ndarray:
+        z = gaussian_directions(rng, self.lam, self.d)
+        y = (z * self.D) @ self.B.T                  # rows B D z_j
+        self.directions = z
+        self.steps = y
+        self.asked = True
+        self.seed_ids = pair_seed_ids(self.k, self.symmetric)
+        return self.theta + self.sigma * (mirror(y) if self.symmetric else y)
+
+    def tell(self, fitness: np.ndarray) -> None:
+        if not self.asked:
+            raise RuntimeError("tell() called without a pending ask()")
+        f = np.asarray(fitness, dtype=np.float64).ravel()
+        if f.size != self.k:
+            raise ValueError(f"expected {self.k} fitnesses, got {f.size}")
+        weights = rank_values(f, self.weight_table)
+        a, b = fold_pairs(weights) if self.symmetric else (weights, weights)
+        z, y = self.directions, self.steps
+        yw = a @ y
+        zw = a @ z
+        d = self.d
+        self.theta = self.theta + (self.cm * self.sigma) * yw
+        self.ps = (1.0 - self.cs) * self.ps + np.sqrt(self.cs * (2.0 - self.cs) * self.mueff) * (
+            self.B @ zw)
+        self.generation += 1
+        norm_ps = float(np.sqrt(self.ps @ self.ps))
+        correction = np.sqrt(1.0 - (1.0 - self.cs) ** (2 * self.generation))
+        hsig = norm_ps / correction < (1.4 + 2.0 / (d + 1.0)) * self.chin
+        self.pc = (1.0 - self.cc) * self.pc
+        if hsig:
+            self.pc += np.sqrt(self.cc * (2.0 - self.cc) * self.mueff) * yw
+        decay = 1.0 - self.c1 - self.cmu
+        if not hsig:
+            decay += self.c1 * self.cc * (2.0 - self.cc)
+        selected = np.flatnonzero(b)
+        low_rank = np.vstack([np.sqrt(self.c1) * self.pc,
+                              np.sqrt(self.cmu * b[selected])[:, None] * y[selected]])
+        if not self.C.flags.c_contiguous:
+            self.C = np.ascontiguousarray(self.C)
+        gemm_update(self.C, low_rank.T, low_rank.T, alpha=1.0, beta=decay)
+        self.sigma *= float(np.exp((self.cs / self.damps) * (norm_ps / self.chin - 1.0)))
+        if self.wdecay:
+            self.theta = weight_decay(self.theta, self.sigma)
+        self.asked = False
+        if self.generation - self.eigen_generation >= self.eigen_every:
+            self._decompose()
+
+    def _decompose(self) -> None:
+        """Refresh B and D from C (symmetric eigendecomposition, lower triangle)."""
+        self.eigen_generation = self.generation
+        self.B = None  # type: ignore[assignment]  # release before LAPACK allocates the new one
+        eigenvalues, self.B = np.linalg.eigh(self.C)
+        floor = max(float(eigenvalues[-1]), 1.0) * 1e-20
+        self.D = np.sqrt(np.maximum(eigenvalues, floor))

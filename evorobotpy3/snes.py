@@ -1,1 +1,120 @@
-"""Placeholder: implemented in the ES-variants issue."""
+"""sNES: separable natural evolution strategy with symmetric sampling and weight decay.
+
+Paper Algorithm A2; Schaul, Glasmachers & Schmidhuber (GECCO 2011) and Wierstra et al.
+(JMLR 15, 2014, Algorithm 6).  The search distribution is N(θ, diag(σ²)).  O(dλ) per
+generation.
+
+Update rule, one generation (fitness maximised)::
+
+    s_j ~ N(0, I)                                                   (j = 1..λ)
+    plain:     candidates θ + σ ⊙ s_j, utilities u_j;  a_j = b_j = u_j
+    symmetric: candidates θ + σ ⊙ s_j and θ − σ ⊙ s_j (rows 2j, 2j+1), utilities of the
+               2λ ranks;  a_j = u(+s_j) − u(−s_j),  b_j = u(+s_j) + u(−s_j)
+    ∇θ = Σ a_j s_j,   ∇σ = Σ b_j (s_j² − 1)
+    θ ← θ + η_θ σ ⊙ ∇θ
+    σ ← σ ⊙ exp(½ η_σ ∇σ)
+    wdecay = 1: θ ← θ − η_θ·0.005·θ          (Algorithm A2 lines 15–16)
+
+The symmetric fold is exactly the plain rule applied to the 2λ population with directions
+±s_j, since (−s)² = s².  Defaults (Table 6): σ_i = 1, η_θ = 1, η_σ = min(1/d, 0.25) (the
+textbook value would be (3 + ln d)/(5√d)), and the linear utilities over the best half
+whose rank increment is 1/(λ/2) (Table 6 "StepSize"); ``utilities = nes`` selects the
+textbook shaping with the −1/λ baseline.  Unlike the reference (facts §2.2) the centre
+step is scaled by σ, as in the paper and the textbook.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .esoptions import (
+    SAMPLESIZE,
+    SYMMETRIC,
+    WDECAY,
+    auto_nes_rate,
+    nes_rate,
+    positive_rate,
+    resolve_options,
+    sample_count,
+)
+from .options import Option
+from .ranking import TABLES, fold_pairs, rank_values
+from .registry import register_strategy
+from .sampling import gaussian_directions, mirror, pair_seed_ids, weight_decay
+from .strategy import Strategy
+
+__all__ = ["SNES"]
+
+
+@register_strategy
+class SNES(Strategy):
+    """Separable NES; state: centre ``theta``, per-coordinate ``sigma``, pending directions."""
+
+    name = "sNES"
+    options = (
+        SAMPLESIZE, SYMMETRIC, WDECAY,
+        positive_rate("sigma0", 1.0, "initial σ_i of every coordinate (Table 6)"),
+        positive_rate("eta_theta", 1.0, "learning rate η_θ of the centre (Table 6)"),
+        nes_rate("eta_sigma", "learning rate η_σ of the standard deviations"),
+        Option("utilities", str, "linear",
+               "rank utilities: linear = best half, step 1/(λ/2) (Table 6); nes = "
+               "textbook log shaping with −1/λ baseline", choices=tuple(TABLES)),
+    )
+    state_fields = ("theta", "sigma", "directions", "asked")
+
+    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
+        super().__init__(x0, opts)
+        o = resolve_options(self.options, opts)
+        self.symmetric = bool(o["symmetric"])
+        self.wdecay = bool(o["wdecay"])
+        self.lam = sample_count(self.d, o["samplesize"])
+        self.k = 2 * self.lam if self.symmetric else self.lam
+        self.eta_theta = float(o["eta_theta"])
+        self.eta_sigma = auto_nes_rate(o["eta_sigma"], self.d)
+        table, offset = TABLES[o["utilities"]]
+        self.utility_table = table(self.k)
+        self.utility_offset = offset(self.k)
+        self.theta = self.x0.copy()
+        self.sigma = np.full(self.d, float(o["sigma0"]))
+        self.directions = np.zeros((self.lam, self.d))
+        self.asked = False
+
+    @classmethod
+    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any]) -> int:
+        o = resolve_options(cls.options, opts)
+        lam = sample_count(d, o["samplesize"])
+        return 2 * lam if o["symmetric"] else lam
+
+    @property
+    def center(self) -> np.ndarray:
+        return self.theta
+
+    def ask(self, rng: np.random.Generator) -> np.ndarray:
+        s = gaussian_directions(rng, self.lam, self.d)
+        self.directions = s
+        self.asked = True
+        self.seed_ids = pair_seed_ids(self.k, self.symmetric)
+        x = mirror(s) if self.symmetric else s * 1.0
+        x *= self.sigma               # in place: one allocation for k×d candidates
+        x += self.theta
+        return x
+
+    def tell(self, fitness: np.ndarray) -> None:
+        if not self.asked:
+            raise RuntimeError("tell() called without a pending ask()")
+        f = np.asarray(fitness, dtype=np.float64).ravel()
+        if f.size != self.k:
+            raise ValueError(f"expected {self.k} fitnesses, got {f.size}")
+        u = rank_values(f, self.utility_table, self.utility_offset)
+        a, b = fold_pairs(u) if self.symmetric else (u, u)
+        s = self.directions
+        grad_theta = a @ s
+        grad_sigma = b @ np.square(s) - float(b.sum())     # Σ b_j (s_j² − 1)
+        self.theta = self.theta + self.eta_theta * (self.sigma * grad_theta)
+        self.sigma = self.sigma * np.exp((0.5 * self.eta_sigma) * grad_sigma)
+        if self.wdecay:
+            self.theta = weight_decay(self.theta, self.eta_theta)
+        self.asked = False

@@ -1,1 +1,166 @@
-"""Placeholder: implemented in the ES-variants issue."""
+"""xNES: exponential natural evolution strategy with symmetric sampling and weight decay.
+
+Paper Algorithm A3; Glasmachers, Schaul, Sun, Wierstra & Schmidhuber (GECCO 2010) and
+Wierstra et al. (JMLR 15, 2014, Algorithm 5).  The search distribution is
+N(θ, σ² B Bᵀ) with det B = 1.
+
+Update rule, one generation (fitness maximised)::
+
+    s_j ~ N(0, I),  candidates θ + σ B s_j                           (j = 1..λ)
+    plain:     utilities u_j of the λ ranks;  a_j = b_j = u_j
+    symmetric: candidates θ ± σ B s_j (rows 2j, 2j+1), utilities of the 2λ ranks;
+               a_j = u(+s_j) − u(−s_j),  b_j = u(+s_j) + u(−s_j)
+    G_δ = Σ a_j s_j
+    G_M = Σ b_j (s_j s_jᵀ − I) = Sᵀ diag(b) S − (Σ b) I
+    G_σ = tr(G_M)/d,   G_B = G_M − G_σ I
+    θ ← θ + η_θ σ B G_δ
+    σ ← σ exp(½ η_σ G_σ)
+    B ← B expm(½ η_B G_B)
+    wdecay = 1: θ ← θ − η_θ·0.005·θ          (Algorithm A3 lines 15–16)
+
+We read the "− 0.005 θ" inside line 14 of Algorithm A3 as the conditional decay of lines
+15–16 written twice (otherwise plain xNES would decay too), and sample θ + σ B s as in
+the textbook (line 5 writes Bᵀ, line 14 B; the two only differ by the orientation of B).
+Defaults (Table 6): σ0 = 1, B0 = I, η_θ = 1, η_σ = η_B = min(1/d, 0.25) (the textbook
+would use (9 + 3 ln d)/(5 d √d)); textbook utilities with the −1/λ baseline.
+
+Fast exact matrix exponential: G_B = Sᵀ diag(b) S − c I has rank ≤ λ plus a multiple of
+the identity (λ rows even for symmetric sampling, thanks to the fold).  With the thin QR
+Sᵀ = Q R and the eigendecomposition R diag(b) Rᵀ = V diag(ν) Vᵀ of a λ×λ matrix,
+expm(t G_B) = e^(−tc) (I + W diag(e^(tν) − 1) Wᵀ) with W = Q V, so
+B expm(t G_B) = e^(−tc) (B + (B W) diag(e^(tν) − 1) Wᵀ) costs O(d²λ) and no dense expm.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .denseops import gemm_update
+from .esoptions import (
+    SAMPLESIZE,
+    SYMMETRIC,
+    WDECAY,
+    auto_nes_rate,
+    nes_rate,
+    positive_rate,
+    resolve_options,
+    sample_count,
+)
+from .options import Option
+from .ranking import TABLES, fold_pairs, rank_values
+from .registry import register_strategy
+from .sampling import gaussian_directions, mirror, pair_seed_ids, weight_decay
+from .strategy import Strategy
+
+__all__ = ["XNES", "lowrank_expm_factors", "times_lowrank_expm"]
+
+
+def lowrank_expm_factors(s: np.ndarray, b: np.ndarray, t: float
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Factors (W, f) with expm(t Sᵀ diag(b) S) = I + W diag(f) Wᵀ, exactly.
+
+    ``s`` is k×d (rows s_j), ``b`` has k entries of any sign.  W is d×r with orthonormal
+    columns spanning the rows of S (r = min(k, d)); f = expm1(t ν) for the eigenvalues ν
+    of the r×r matrix R diag(b) Rᵀ.  Cost O(d k²).
+    """
+    q, r = np.linalg.qr(np.asarray(s, dtype=np.float64).T)
+    small = (r * np.asarray(b, dtype=np.float64)) @ r.T
+    small = 0.5 * (small + small.T)
+    nu, v = np.linalg.eigh(small)
+    return q @ v, np.expm1(t * nu)
+
+
+def times_lowrank_expm(m: np.ndarray, s: np.ndarray, b: np.ndarray, c: float, t: float,
+                       overwrite: bool = False) -> np.ndarray:
+    """Return M · expm(t (Sᵀ diag(b) S − c I)) in O(d² k) (M is n×d, float64).
+
+    With ``overwrite`` the product is written into ``m`` (C-contiguous) in one BLAS pass.
+    """
+    w, f = lowrank_expm_factors(s, b, t)
+    out = m if overwrite else np.array(m, dtype=np.float64, order="C", copy=True)
+    mw = (w.T @ out.T).T                      # M W, computed in the faster orientation
+    scale = float(np.exp(-t * c))
+    return gemm_update(out, mw * f, w, alpha=scale, beta=scale)
+
+
+@register_strategy
+class XNES(Strategy):
+    """Exponential NES; state: ``theta``, ``sigma``, the shape matrix ``B``, pending samples."""
+
+    name = "xNES"
+    options = (
+        SAMPLESIZE, SYMMETRIC, WDECAY,
+        positive_rate("sigma0", 1.0, "initial global step size σ (A0 = I: σ = 1, B = I)"),
+        positive_rate("eta_theta", 1.0, "learning rate η_θ of the centre (Table 6)"),
+        nes_rate("eta_sigma", "learning rate η_σ of the global step size"),
+        nes_rate("eta_B", "learning rate η_B of the shape matrix B"),
+        Option("utilities", str, "nes",
+               "rank utilities: nes = textbook log shaping with −1/λ baseline; linear = "
+               "best half, step 1/(λ/2)", choices=tuple(TABLES)),
+    )
+    state_fields = ("theta", "sigma", "B", "directions", "steps", "asked")
+
+    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
+        super().__init__(x0, opts)
+        o = resolve_options(self.options, opts)
+        self.symmetric = bool(o["symmetric"])
+        self.wdecay = bool(o["wdecay"])
+        self.lam = sample_count(self.d, o["samplesize"])
+        self.k = 2 * self.lam if self.symmetric else self.lam
+        self.eta_theta = float(o["eta_theta"])
+        self.eta_sigma = auto_nes_rate(o["eta_sigma"], self.d)
+        self.eta_B = auto_nes_rate(o["eta_B"], self.d)
+        table, offset = TABLES[o["utilities"]]
+        self.utility_table = table(self.k)
+        self.utility_offset = offset(self.k)
+        self.theta = self.x0.copy()
+        self.sigma = float(o["sigma0"])
+        self.B = np.eye(self.d)
+        self.directions = np.zeros((self.lam, self.d))
+        self.steps = np.zeros((self.lam, self.d))
+        self.asked = False
+
+    @classmethod
+    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any]) -> int:
+        o = resolve_options(cls.options, opts)
+        lam = sample_count(d, o["samplesize"])
+        return 2 * lam if o["symmetric"] else lam
+
+    @property
+    def center(self) -> np.ndarray:
+        return self.theta
+
+    def ask(self, rng: np.random.Generator) -> np.ndarray:
+        s = gaussian_directions(rng, self.lam, self.d)
+        y = s @ self.B.T                                  # rows B s_j
+        self.directions = s
+        self.steps = y
+        self.asked = True
+        self.seed_ids = pair_seed_ids(self.k, self.symmetric)
+        return self.theta + self.sigma * (mirror(y) if self.symmetric else y)
+
+    def tell(self, fitness: np.ndarray) -> None:
+        if not self.asked:
+            raise RuntimeError("tell() called without a pending ask()")
+        f = np.asarray(fitness, dtype=np.float64).ravel()
+        if f.size != self.k:
+            raise ValueError(f"expected {self.k} fitnesses, got {f.size}")
+        u = rank_values(f, self.utility_table, self.utility_offset)
+        a, b = fold_pairs(u) if self.symmetric else (u, u)
+        s, y = self.directions, self.steps
+        d = self.d
+        if not self.B.flags.c_contiguous:
+            self.B = np.ascontiguousarray(self.B)
+        sum_b = float(b.sum())
+        grad_sigma = (float(b @ np.einsum("ij,ij->i", s, s)) - d * sum_b) / d
+        self.theta = self.theta + (self.eta_theta * self.sigma) * (a @ y)   # B G_δ = Σ a_j B s_j
+        self.sigma *= float(np.exp(0.5 * self.eta_sigma * grad_sigma))
+        # G_B = Sᵀ diag(b) S − (Σb + G_σ) I
+        self.B = times_lowrank_expm(self.B, s, b, sum_b + grad_sigma, 0.5 * self.eta_B,
+                                    overwrite=True)
+        if self.wdecay:
+            self.theta = weight_decay(self.theta, self.eta_theta)
+        self.asked = False

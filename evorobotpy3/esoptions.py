@@ -1,0 +1,82 @@
+"""[ALGO] options shared by CMA-ES, sNES and xNES, and their resolution against d.
+
+``samplesize``, ``symmetric`` and ``wdecay`` make the paper's four variants of each ES
+(``<ES>``, ``<ES>_s``, ``<ES>_wd``, ``<ES>_swd``) two lines of an .ini file.  Rates whose
+paper default depends on d use the sentinel 0 ("auto") and are resolved here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from .options import ConfigError, Option
+from .strategy import default_samplesize
+
+__all__ = ["SAMPLESIZE", "SYMMETRIC", "WDECAY", "auto_nes_rate", "nes_rate", "positive_rate",
+           "resolve_options", "sample_count"]
+
+
+def _samplesize_check(value: int) -> str | None:
+    return None if value == 0 or value >= 2 else f"must be 0 (auto) or >= 2, got {value}"
+
+
+SAMPLESIZE = Option("samplesize", int, 0,
+                    "directions λ drawn per generation; 0 = 4 + floor(3 ln d) (Table 6)",
+                    check=_samplesize_check, allowed="0 (auto) or an integer >= 2")
+SYMMETRIC = Option("symmetric", int, 0,
+                   "1 = evaluate every direction at θ+σs and θ−σs (2λ evaluations, _s variants)",
+                   choices=(0, 1))
+WDECAY = Option("wdecay", int, 0,
+                "1 = after the update θ ← θ − η·0.005·θ (_wd variants; Algorithms A1–A3)",
+                choices=(0, 1))
+
+
+def positive_rate(name: str, default: float, doc: str) -> Option:
+    """A learning rate / step size that must be > 0."""
+    return Option(name, float, default, doc, low=0.0, low_open=True)
+
+
+def nes_rate(name: str, doc: str) -> Option:
+    """A NES rate whose default min(1/d, 0.25) (Table 6) is selected by 0."""
+    return Option(name, float, 0.0, doc + "; 0 = min(1/d, 0.25) (Table 6)", low=0.0,
+                  allowed="0 (auto) or a number > 0")
+
+
+def resolve_options(options: Sequence[Option], opts: Mapping[str, Any]) -> dict[str, Any]:
+    """Fill missing options with their defaults and validate every value.
+
+    Keys that are not declared (e.g. the loop's ``maxmsteps``) are ignored.  Raises
+    ConfigError located in section ALGO.
+    """
+    resolved: dict[str, Any] = {}
+    for opt in options:
+        value = opts.get(opt.name, opt.default)
+        try:
+            if opt.type in (int, float) and isinstance(value, str):
+                value = opt.parse(value)
+            elif opt.type is int:
+                if isinstance(value, float) and not value.is_integer():
+                    raise ConfigError(f"expected {opt.describe_allowed()}, got {value!r}",
+                                      option=opt.name)
+                value = int(value)
+            elif opt.type is float:
+                value = float(value)
+            opt.validate(value)
+        except (TypeError, ValueError) as error:
+            if isinstance(error, ConfigError):
+                raise error.located(section="ALGO") from None
+            raise ConfigError(f"expected {opt.describe_allowed()}, got {value!r}",
+                              section="ALGO", option=opt.name) from None
+        resolved[opt.name] = value
+    return resolved
+
+
+def sample_count(d: int, samplesize: int) -> int:
+    """λ: the configured sample size, or 4 + ⌊3 ln d⌋ when it is 0."""
+    return int(samplesize) if samplesize else default_samplesize(d)
+
+
+def auto_nes_rate(value: float, d: int) -> float:
+    """The value of a rate declared with :func:`nes_rate`: 0 means min(1/d, 0.25)."""
+    return float(value) if value > 0 else min(1.0 / d, 0.25)
