@@ -102,16 +102,19 @@ class RobotModel:
     feet: tuple[str, ...]  # links whose floor contact is observed, in observation order
     obs_dim: int
     act_dim: int
+    camera_distance: float  # rendering: metres from the robot
+    camera_height: float  # rendering: height of the point looked at
 
 
 HALF_CHEETAH = RobotModel(
     xml="half_cheetah.xml", power=0.90,
     coefficients={"bthigh": 120.0, "bshin": 90.0, "bfoot": 60.0, "fthigh": 140.0, "fshin": 60.0,
                   "ffoot": 30.0},
-    feet=("ffoot", "fshin", "fthigh", "bfoot", "bshin", "bthigh"), obs_dim=26, act_dim=6)
+    feet=("ffoot", "fshin", "fthigh", "bfoot", "bshin", "bthigh"), obs_dim=26, act_dim=6,
+    camera_distance=1.8, camera_height=0.35)
 
 HOPPER = RobotModel(xml="hopper.xml", power=0.75, coefficients={}, feet=("foot",),
-                    obs_dim=15, act_dim=3)
+                    obs_dim=15, act_dim=3, camera_distance=2.6, camera_height=0.7)
 
 
 class LocomotionEnv(gymnasium.Env):
@@ -385,7 +388,8 @@ class LocomotionEnv(gymnasium.Env):
         cid = self._client
         x, _, z = self._torso_xyz
         view = pybullet.computeViewMatrixFromYawPitchRoll(
-            cameraTargetPosition=[x, 0.0, 0.4], distance=2.5, yaw=0.0, pitch=-15.0, roll=0.0,
+            cameraTargetPosition=[x, 0.0, self.model.camera_height],
+            distance=self.model.camera_distance, yaw=0.0, pitch=-10.0, roll=0.0,
             upAxisIndex=2, physicsClientId=cid)
         projection = pybullet.computeProjectionMatrixFOV(
             fov=60.0, aspect=self.render_width / self.render_height, nearVal=0.1, farVal=100.0,
@@ -399,7 +403,8 @@ class LocomotionEnv(gymnasium.Env):
 
     def _follow_with_gui_camera(self) -> None:
         x, _, _ = self._torso_xyz
-        pybullet.resetDebugVisualizerCamera(2.5, 0.0, -15.0, [x, 0.0, 0.4],
+        pybullet.resetDebugVisualizerCamera(self.model.camera_distance, 0.0, -10.0,
+                                            [x, 0.0, self.model.camera_height],
                                             physicsClientId=self._client)
 
     def close(self) -> None:
