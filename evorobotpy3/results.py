@@ -1,0 +1,315 @@
+"""Reading finished runs back from disk, for the statistics, tables and figures.
+
+A *variant folder* (e.g. ``results/hopper/CMA-ES_s/``) holds the files of every seed of
+one algorithm variant: ``runS<seed>.json`` (summary), ``statS<seed>.npy`` (one row of
+6 numbers per generation), ``bestgS<seed>.npy`` (best post-evaluated genome, then the
+normalisation vectors) and ``S<seed>.fit``.  A *task folder* holds variant folders.
+This module turns such folders into plain records; it computes nothing statistical.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "ResultsError",
+    "Run",
+    "Variant",
+    "Task",
+    "Metric",
+    "STAT_COLUMNS",
+    "base_of",
+    "family_of",
+    "load_stat",
+    "read_fit_line",
+    "load_variant",
+    "load_tasks",
+    "choose_metric",
+]
+
+STAT_COLUMNS = 6
+"""Numbers per generation in ``statS<seed>.npy``: steps, bestfit, bestgfit, then three more."""
+
+STEPS, BESTFIT, BESTGFIT = 0, 1, 2
+
+_RUN_JSON = re.compile(r"^runS(-?\d+)\.json$")
+_FIT_FILE = re.compile(r"^S(-?\d+)\.fit$")
+_STAT_FILE = re.compile(r"^statS(-?\d+)\.npy$")
+
+FAMILIES = ("CMA-ES", "sNES", "xNES")
+"""The ES families of the paper; any other base algorithm belongs to the family 'others'."""
+
+
+class ResultsError(ValueError):
+    """A result folder or run file that cannot be read; the message names the path."""
+
+
+@dataclass(frozen=True)
+class Run:
+    """One replication: what its ``runS<seed>.json`` says plus what the numpy files hold."""
+
+    seed: int
+    variant: str
+    environment: str
+    algo: str
+    finished: bool
+    bestfit: float
+    bestgfit: float
+    wall_time: float
+    steps: float
+    nparams: int
+    extras: dict
+    folder: Path
+    param_size: float | None
+    """Mean |w| of the first ``nparams`` values of ``bestgS``; ``None`` if that file is missing."""
+
+    def stat(self) -> np.ndarray:
+        """The run's ``statS`` rows as an (generations, 6) array."""
+        return load_stat(self.folder / f"statS{self.seed}.npy")
+
+
+@dataclass
+class Variant:
+    """All runs of one variant folder; unfinished runs are kept apart, not analysed."""
+
+    label: str
+    folder: Path
+    runs: list[Run]
+    unfinished: list[Run] = field(default_factory=list)
+
+    @property
+    def base(self) -> str:
+        return base_of(self.label)
+
+    @property
+    def family(self) -> str:
+        return family_of(self.label)
+
+
+@dataclass
+class Task:
+    """The variants of one task (one column of the paper's tables), sorted by label."""
+
+    name: str
+    folder: Path
+    variants: list[Variant]
+
+    def variant(self, label: str) -> Variant | None:
+        return next((v for v in self.variants if v.label == label), None)
+
+
+@dataclass(frozen=True)
+class Metric:
+    """How a run's performance is read from its fitness.
+
+    ``sign`` multiplies fitness (Rosenbrock fitness is −F_rosen, so its performance is
+    −fitness), ``lower_is_better`` decides which mean is the best and ``log_scale``
+    suggests a logarithmic axis for convergence curves.
+    """
+
+    name: str
+    sign: float = 1.0
+    lower_is_better: bool = False
+    log_scale: bool = False
+
+    def performance(self, run: Run) -> float:
+        return self.sign * run.bestgfit
+
+
+FITNESS = Metric("F")
+ROSENBROCK = Metric("F_rosen", sign=-1.0, lower_is_better=True, log_scale=True)
+
+
+def base_of(label: str) -> str:
+    """The base ES of a variant label: 'CMA-ES_swd' → 'CMA-ES'; a base is its own base."""
+    return label.split("_", 1)[0]
+
+
+def family_of(label: str) -> str:
+    """'CMA-ES', 'sNES' or 'xNES' for the paper's families, 'others' for anything else."""
+    base = base_of(label)
+    return base if base in FAMILIES else "others"
+
+
+def load_stat(path: Path) -> np.ndarray:
+    """Load a ``statS`` file (flat float64, 6 values per generation) as rows."""
+    try:
+        flat = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as error:
+        raise ResultsError(f"{path}: cannot read stat file ({error})") from error
+    flat = np.asarray(flat, dtype=float).ravel()
+    if flat.size % STAT_COLUMNS:
+        raise ResultsError(f"{path}: {flat.size} values is not a multiple of {STAT_COLUMNS}")
+    return flat.reshape(-1, STAT_COLUMNS)
+
+
+def read_fit_line(path: Path) -> dict[str, float]:
+    """Parse an ``S<seed>.fit`` line into {key: number} (e.g. 'bestgfit', 'frosen').
+
+    The line alternates names and numbers; the percentage in parentheses is skipped.
+    """
+    try:
+        words = path.read_text().split()
+    except OSError as error:
+        raise ResultsError(f"{path}: cannot read ({error})") from error
+    values: dict[str, float] = {}
+    for name, value in zip(words, words[1:], strict=False):
+        if re.fullmatch(r"[A-Za-z_]\w*", name):
+            try:
+                values[name] = float(value)
+            except ValueError:
+                continue
+    return values
+
+
+def _param_size(folder: Path, seed: int, nparams: int) -> float | None:
+    path = folder / f"bestgS{seed}.npy"
+    if not path.exists():
+        return None
+    try:
+        genome = np.asarray(np.load(path, allow_pickle=False), dtype=float).ravel()
+    except (OSError, ValueError) as error:
+        raise ResultsError(f"{path}: cannot read genome ({error})") from error
+    if nparams <= 0 or genome.size < nparams:
+        raise ResultsError(f"{path}: holds {genome.size} values, fewer than nparams={nparams}")
+    return float(np.mean(np.abs(genome[:nparams])))
+
+
+def _number(record: dict, key: str, path: Path, default: float | None = None) -> float:
+    value = record.get(key, default)
+    if value is None:
+        raise ResultsError(f"{path}: missing '{key}'")
+    try:
+        return float(value)
+    except (TypeError, ValueError) as error:
+        raise ResultsError(f"{path}: '{key}' is not a number ({value!r})") from error
+
+
+def _read_run(path: Path, seed: int) -> Run:
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, ValueError) as error:
+        raise ResultsError(f"{path}: cannot read run summary ({error})") from error
+    if not isinstance(record, dict):
+        raise ResultsError(f"{path}: run summary is not a JSON object")
+    folder = path.parent
+    nparams = int(_number(record, "nparams", path))
+    finished = bool(record.get("finished", False))
+    extras = record.get("extras") or {}
+    return Run(
+        seed=int(record.get("seed", seed)),
+        variant=str(record.get("variant") or folder.name),
+        environment=str(record.get("environment", "")),
+        algo=str(record.get("algo", "")),
+        finished=finished,
+        bestfit=_number(record, "bestfit", path, math.nan),
+        bestgfit=_number(record, "bestgfit", path, math.nan),
+        wall_time=_number(record, "wall_time", path, math.nan),
+        steps=_number(record, "steps", path, math.nan),
+        nparams=nparams,
+        extras=dict(extras) if isinstance(extras, dict) else {},
+        folder=folder,
+        param_size=_param_size(folder, seed, nparams) if finished else None,
+    )
+
+
+def _run_files(folder: Path) -> list[tuple[int, Path]]:
+    found = []
+    for path in folder.iterdir():
+        match = _RUN_JSON.match(path.name)
+        if match and path.is_file():
+            found.append((int(match.group(1)), path))
+    return sorted(found)
+
+
+def is_variant_folder(folder: Path) -> bool:
+    """True if ``folder`` holds at least one ``runS<seed>.json``."""
+    return folder.is_dir() and bool(_run_files(folder))
+
+
+def load_variant(folder: Path | str) -> Variant:
+    """Read every ``runS<seed>.json`` of a variant folder (seeds in increasing order)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise ResultsError(f"{folder}: no such folder")
+    files = _run_files(folder)
+    if not files:
+        raise ResultsError(f"{folder}: no runS<seed>.json files")
+    runs = [_read_run(path, seed) for seed, path in files]
+    labels = sorted({run.variant for run in runs})
+    if len(labels) > 1:
+        raise ResultsError(f"{folder}: runs of several variants ({', '.join(labels)})")
+    finished = [run for run in runs if run.finished]
+    unfinished = [run for run in runs if not run.finished]
+    return Variant(label=labels[0], folder=folder, runs=finished, unfinished=unfinished)
+
+
+def _variant_folders(folder: Path) -> list[Path]:
+    return sorted(child for child in folder.iterdir() if is_variant_folder(child))
+
+
+def load_tasks(folders: Iterable[Path | str]) -> list[Task]:
+    """Group variant folders into tasks.
+
+    Each argument is a variant folder (its task is its parent folder) or a task folder
+    (its variant subfolders are read).  Tasks come back sorted by name, their variants by
+    label, so every later output has a fixed order.
+    """
+    grouped: dict[Path, list[Path]] = {}
+    for given in folders:
+        folder = Path(given)
+        if not folder.is_dir():
+            raise ResultsError(f"{folder}: no such folder")
+        if is_variant_folder(folder):
+            task_folder, members = folder.resolve().parent, [folder]
+        else:
+            members = _variant_folders(folder)
+            if not members:
+                raise ResultsError(f"{folder}: holds no runs (no runS<seed>.json here "
+                                   "or in its subfolders)")
+            task_folder = folder.resolve()
+        grouped.setdefault(task_folder, [])
+        for member in members:
+            if member.resolve() not in {m.resolve() for m in grouped[task_folder]}:
+                grouped[task_folder].append(member)
+    tasks = []
+    for task_folder, members in grouped.items():
+        variants: dict[str, Variant] = {}
+        for member in members:
+            variant = load_variant(member)
+            if variant.label in variants:
+                raise ResultsError(f"{member}: variant '{variant.label}' also in "
+                                   f"{variants[variant.label].folder}")
+            variants[variant.label] = variant
+        tasks.append(Task(task_folder.name, task_folder,
+                          [variants[label] for label in sorted(variants)]))
+    names = [task.name for task in tasks]
+    duplicated = sorted({name for name in names if names.count(name) > 1})
+    if duplicated:
+        raise ResultsError(f"several task folders are named '{duplicated[0]}'")
+    return sorted(tasks, key=lambda task: task.name)
+
+
+def choose_metric(task: Task, requested: str = "auto") -> Metric:
+    """The performance measure of a task.
+
+    'auto' picks F_rosen (−fitness, lower is better, log axis) when every finished run
+    reports a 'frosen' extra, the fitness otherwise; 'fitness' and 'frosen' force one.
+    """
+    if requested == "fitness":
+        return FITNESS
+    if requested == "frosen":
+        return ROSENBROCK
+    if requested != "auto":
+        raise ResultsError(f"unknown performance measure '{requested}'")
+    runs: Sequence[Run] = [run for variant in task.variants for run in variant.runs]
+    if runs and all("frosen" in run.extras for run in runs):
+        return ROSENBROCK
+    return FITNESS

@@ -1,0 +1,198 @@
+"""The statistics of the paper's §3, as thin wrappers over scipy and scikit-posthocs.
+
+* more than two groups: Kruskal–Wallis H test, then Dunn's post hoc test with a p-value
+  correction (Holm by default) over all pairs;
+* two groups: two-sided Mann–Whitney U test;
+* association: Spearman's rank correlation ρ.
+
+The wrappers fix the conventions (two-sided, which correction, what happens with
+constant data) in one place, so that tables and tests use exactly the same numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats as scipy_stats
+
+__all__ = [
+    "ALPHA",
+    "Summary",
+    "GroupTest",
+    "summarize",
+    "mann_whitney",
+    "kruskal_wallis",
+    "dunn",
+    "spearman",
+    "compare_groups",
+]
+
+ALPHA = 0.05
+"""The significance threshold of the paper."""
+
+CORRECTIONS = ("holm", "bonferroni")
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Count, mean and standard deviation of a sample (NaN mean/std when empty)."""
+
+    n: int
+    mean: float
+    std: float
+
+
+def summarize(values: Sequence[float], ddof: int = 0) -> Summary:
+    """Mean and std of the finite values; ``ddof=0`` is numpy's (and evorobotpy's) default."""
+    data = np.asarray(values, dtype=float)
+    data = data[np.isfinite(data)]
+    if data.size == 0:
+        return Summary(0, math.nan, math.nan)
+    std = float(np.std(data, ddof=ddof)) if data.size > ddof else math.nan
+    return Summary(int(data.size), float(np.mean(data)), std)
+
+
+def _constant(*samples: np.ndarray) -> bool:
+    joined = np.concatenate(samples)
+    return joined.size == 0 or bool(np.all(joined == joined[0]))
+
+
+def mann_whitney(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
+    """Two-sided Mann–Whitney U test: (U of ``a``, p).  Identical data give p = 1."""
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.size == 0 or y.size == 0:
+        raise ValueError("Mann–Whitney U test needs two non-empty samples")
+    if _constant(x, y):
+        return float(x.size * y.size / 2.0), 1.0
+    result = scipy_stats.mannwhitneyu(x, y, alternative="two-sided")
+    return float(result.statistic), float(result.pvalue)
+
+
+def kruskal_wallis(samples: Sequence[Sequence[float]]) -> tuple[float, float]:
+    """Kruskal–Wallis H test over the samples: (H, p).  Identical data give H = 0, p = 1."""
+    arrays = [np.asarray(sample, dtype=float) for sample in samples]
+    if len(arrays) < 2 or any(array.size == 0 for array in arrays):
+        raise ValueError("Kruskal–Wallis test needs at least two non-empty samples")
+    if _constant(*arrays):
+        return 0.0, 1.0
+    result = scipy_stats.kruskal(*arrays)
+    return float(result.statistic), float(result.pvalue)
+
+
+def dunn(samples: Sequence[Sequence[float]], correction: str = "holm") -> np.ndarray:
+    """Dunn's post hoc test: the k×k matrix of corrected p-values (1 on the diagonal).
+
+    ``correction`` is passed to :func:`scikit_posthocs.posthoc_dunn` as ``p_adjust`` and
+    applies to all k(k−1)/2 pairs at once.  Identical data give p = 1 everywhere.
+    """
+    if correction not in CORRECTIONS:
+        raise ValueError(f"unknown correction '{correction}' (use {' or '.join(CORRECTIONS)})")
+    arrays = [np.asarray(sample, dtype=float) for sample in samples]
+    if len(arrays) < 2 or any(array.size == 0 for array in arrays):
+        raise ValueError("Dunn's test needs at least two non-empty samples")
+    if _constant(*arrays):
+        return np.ones((len(arrays), len(arrays)))
+    import scikit_posthocs  # imported here: it pulls in pandas, slow to load
+
+    table = scikit_posthocs.posthoc_dunn([list(array) for array in arrays],
+                                         p_adjust=correction)
+    # The result is labelled 1..k in the order of the samples given.
+    order = list(range(1, len(arrays) + 1))
+    return table.loc[order, order].to_numpy(dtype=float)
+
+
+def spearman(x: Sequence[float], y: Sequence[float]) -> tuple[float, float, int]:
+    """Spearman's ρ between paired samples: (ρ, two-sided p, n).
+
+    Pairs with a non-finite member are dropped; fewer than 3 pairs or a constant sample
+    give NaN ρ and p (the coefficient is undefined).
+    """
+    a, b = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if a.shape != b.shape:
+        raise ValueError("Spearman's ρ needs two samples of the same length")
+    keep = np.isfinite(a) & np.isfinite(b)
+    a, b = a[keep], b[keep]
+    n = int(a.size)
+    if n < 3 or np.all(a == a[0]) or np.all(b == b[0]):
+        return math.nan, math.nan, n
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        result = scipy_stats.spearmanr(a, b)
+    return float(result.statistic), float(result.pvalue), n
+
+
+@dataclass(frozen=True)
+class GroupTest:
+    """The outcome of comparing named groups of values.
+
+    ``method`` is 'kruskal-dunn', 'mann-whitney' or 'none' (fewer than two groups).
+    ``statistic``/``pvalue`` are the omnibus test's (Kruskal–Wallis H, or Mann–Whitney
+    U for two groups); ``pairwise`` maps each unordered pair (sorted labels) to its p.
+    """
+
+    method: str
+    labels: tuple[str, ...]
+    statistic: float
+    pvalue: float
+    pairwise: dict[tuple[str, str], float] = field(default_factory=dict)
+    correction: str | None = None
+
+    def p(self, a: str, b: str) -> float:
+        """The pairwise p-value of groups ``a`` and ``b`` (NaN if not compared)."""
+        key = (a, b) if a <= b else (b, a)
+        return self.pairwise.get(key, math.nan)
+
+    def differ(self, a: str, b: str, alpha: float = ALPHA) -> bool:
+        """True if ``a`` and ``b`` differ significantly.
+
+        For Kruskal–Wallis + Dunn this needs both the omnibus test and the pair's corrected
+        p-value below ``alpha``; for pairwise Mann–Whitney the pair's p-value alone.
+        """
+        pair = self.p(a, b)
+        if not pair < alpha:
+            return False
+        return self.method != "kruskal-dunn" or self.pvalue < alpha
+
+
+def _pairs(labels: Sequence[str]) -> list[tuple[int, int]]:
+    return [(i, j) for i in range(len(labels)) for j in range(i + 1, len(labels))]
+
+
+def _key(a: str, b: str) -> tuple[str, str]:
+    return (a, b) if a <= b else (b, a)
+
+
+def compare_groups(groups: Mapping[str, Sequence[float]], method: str = "auto",
+                   correction: str = "holm") -> GroupTest:
+    """Compare groups as the paper does.
+
+    ``method='auto'`` uses Kruskal–Wallis + Dunn (``correction``) for more than two
+    groups and the Mann–Whitney U test for two.  ``'mann-whitney'`` compares every pair
+    with uncorrected two-sided Mann–Whitney tests (the paper's Rosenbrock analysis);
+    ``'kruskal-dunn'`` forces the omnibus route.  Empty groups are ignored.
+    """
+    data = {label: np.asarray(values, dtype=float) for label, values in groups.items()}
+    data = {label: values[np.isfinite(values)] for label, values in data.items()}
+    labels = tuple(sorted(label for label, values in data.items() if values.size))
+    if len(labels) < 2:
+        return GroupTest("none", labels, math.nan, math.nan)
+    if method == "auto":
+        method = "mann-whitney" if len(labels) == 2 else "kruskal-dunn"
+    samples = [data[label] for label in labels]
+    if method == "mann-whitney":
+        pairwise = {}
+        for i, j in _pairs(labels):
+            pairwise[_key(labels[i], labels[j])] = mann_whitney(samples[i], samples[j])[1]
+        statistic, pvalue = (mann_whitney(samples[0], samples[1]) if len(labels) == 2
+                             else (math.nan, math.nan))
+        return GroupTest("mann-whitney", labels, statistic, pvalue, pairwise)
+    if method == "kruskal-dunn":
+        statistic, pvalue = kruskal_wallis(samples)
+        matrix = dunn(samples, correction)
+        pairwise = {_key(labels[i], labels[j]): float(matrix[i, j]) for i, j in _pairs(labels)}
+        return GroupTest("kruskal-dunn", labels, statistic, pvalue, pairwise, correction)
+    raise ValueError(f"unknown test '{method}' (use auto, kruskal-dunn or mann-whitney)")

@@ -1,0 +1,244 @@
+"""Reading run folders and producing the comparison tables and figures (bin/compare.py)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from evorobotpy3 import results, stats, tables
+
+ROOT = Path(__file__).resolve().parent.parent
+COMPARE = ROOT / "bin" / "compare.py"
+PLOTSTAT = ROOT / "bin" / "plotstat.py"
+PLOTAVE = ROOT / "bin" / "plotave.py"
+
+
+def write_run(folder: Path, seed: int, variant: str, final: float, weight_scale: float,
+              *, nparams: int = 20, ninputs: int = 3, generations: int = 30,
+              budget: float = 10000.0, wall_time: float = 100.0, finished: bool = True,
+              extras: dict | None = None, environment: str = "Synthetic-v0") -> None:
+    """Write the files of one synthetic run as the run writer lays them out."""
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    steps = np.linspace(budget / generations, budget, generations)
+    progress = 1.0 - np.exp(-5.0 * steps / budget)
+    bestgfit = final * progress / progress[-1]
+    bestfit = bestgfit + 0.1 * abs(final)
+    rows = np.column_stack([steps, bestfit, bestgfit, bestfit - 1.0, bestfit - 2.0,
+                            np.full(generations, weight_scale)])
+    np.save(folder / f"statS{seed}.npy", rows.ravel())
+    genome = rng.normal(0.0, weight_scale, nparams)
+    normalisation = np.concatenate([rng.normal(size=ninputs), np.full(ninputs, 1e6)])
+    np.save(folder / f"bestgS{seed}.npy", np.concatenate([genome, normalisation]))
+    np.save(folder / f"bestS{seed}.npy", np.concatenate([genome, normalisation]))
+    extra_text = "".join(f" {k} {v:.4f}" for k, v in (extras or {}).items())
+    (folder / f"S{seed}.fit").write_text(
+        f"Seed {seed} (100.0%) gen {generations} msteps 0 bestfit {bestfit[-1]:.2f} "
+        f"bestgfit {final:.2f} bestsam {bestfit[-1] - 1:.2f} avgfit {bestfit[-1] - 2:.2f} "
+        f"paramsize {weight_scale:.2f}{extra_text}\n")
+    record = {"seed": seed, "environment": environment, "algo": variant.split("_")[0],
+              "variant": variant, "options": {}, "nparams": nparams,
+              "generations": generations, "steps": budget, "budget": budget,
+              "wall_time": wall_time, "finished": finished, "bestfit": float(bestfit[-1]),
+              "bestgfit": float(final), "extras": extras or {}}
+    (folder / f"runS{seed}.json").write_text(json.dumps(record))
+
+
+def make_task(root: Path, spec: dict[str, tuple[float, float, float]], seeds=range(1, 9),
+              noise: float = 1.0, **kwargs) -> Path:
+    """A task folder: {variant: (performance mean, |w| scale, wall time)} × seeds."""
+    for index, (label, (mean, scale, wall)) in enumerate(sorted(spec.items())):
+        rng = np.random.default_rng(100 + index)
+        for seed in seeds:
+            write_run(root / label, seed, label, mean + noise * rng.normal(),
+                      scale * (1.0 + 0.1 * rng.normal()), wall_time=wall + rng.uniform(),
+                      **kwargs)
+    return root
+
+
+SPEC = {  # CMA-ES_s is far better than CMA-ES; sNES_s is indistinguishable from sNES.
+    "CMA-ES": (10.0, 20.0, 300.0),
+    "CMA-ES_s": (30.0, 1.0, 200.0),
+    "sNES": (20.0, 8.0, 50.0),
+    "sNES_s": (20.2, 7.0, 51.0),
+}
+
+
+@pytest.fixture(scope="module")
+def hopper(tmp_path_factory) -> Path:
+    return make_task(tmp_path_factory.mktemp("res") / "hopper", SPEC)
+
+
+def run_script(script: Path, *args, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(script), *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd, timeout=120)
+
+
+def test_load_tasks_groups_variant_folders_and_reads_the_runs(hopper):
+    by_task = results.load_tasks([hopper])
+    direct = results.load_tasks(sorted(hopper.iterdir()))
+    assert [t.name for t in by_task] == [t.name for t in direct] == ["hopper"]
+    task = by_task[0]
+    assert [v.label for v in task.variants] == sorted(SPEC)
+    run = task.variants[0].runs[0]
+    genome = np.load(hopper / "CMA-ES" / "bestgS1.npy")
+    assert run.param_size == pytest.approx(np.mean(np.abs(genome[:20])))
+    assert run.stat().shape == (30, 6)
+    assert [r.seed for r in task.variants[0].runs] == list(range(1, 9))
+
+
+def test_fit_line_parsing(tmp_path):
+    write_run(tmp_path, 3, "HC", -0.25, 1.0, extras={"frosen": 0.25})
+    values = results.read_fit_line(tmp_path / "S3.fit")
+    assert values["bestgfit"] == -0.25 and values["frosen"] == 0.25 and values["gen"] == 30
+
+
+def test_performance_table_marks_best_significance_and_counts(hopper):
+    analysis = tables.analyse(results.load_tasks([hopper]))
+    performance = analysis.tables[0]
+    cells = {row: performance.cells[(row, "hopper")] for row in performance.rows}
+    assert cells["CMA-ES_s"].bold and not any(c.bold for r, c in cells.items() if r != "CMA-ES_s")
+    assert cells["CMA-ES_s"].mark == tables.UP  # 30 ± 1 against 10 ± 1, 8 seeds each
+    assert cells["sNES_s"].mark == ""  # 20.2 against 20.0 with noise 1
+    assert all(cell.n == 8 for cell in cells.values())
+    # The mark agrees with the direct Kruskal–Wallis + Dunn computation.
+    groups = {v.label: [r.bestgfit for r in v.runs]
+              for v in results.load_tasks([hopper])[0].variants}
+    test = stats.compare_groups(groups)
+    assert test.method == "kruskal-dunn" and test.differ("CMA-ES", "CMA-ES_s")
+    text = tables.to_markdown(analysis)
+    best = cells["CMA-ES_s"]
+    assert f"**{best.value:.3f} ± {best.spread:.3f}** ↑ (n=8)" in text
+    assert "Holm correction" in text
+    param_size = analysis.tables[1]
+    assert param_size.cells[("CMA-ES_s", "hopper")].bold  # smallest |w|
+    assert param_size.cells[("CMA-ES_s", "hopper")].mark == tables.DOWN
+
+
+def test_two_variants_use_mann_whitney(tmp_path):
+    task = make_task(tmp_path / "two", {"xNES": (1.0, 2.0, 10.0), "xNES_s": (5.0, 1.0, 9.0)})
+    analysis = tables.analyse(results.load_tasks([task]))
+    assert analysis.tests[0][2].method == "mann-whitney"
+    row = analysis.pairs_vs_base[0]
+    variants = results.load_tasks([task])[0].variants
+    a = [r.bestgfit for r in variants[1].runs]
+    b = [r.bestgfit for r in variants[0].runs]
+    assert row.mannwhitney_p == pytest.approx(stats.mann_whitney(a, b)[1])
+    assert row.significant and np.isnan(row.dunn_p)
+    assert "Mann–Whitney U test for a column of two variants" in analysis.tables[0].caption
+
+
+def test_rosenbrock_uses_frosen_lower_is_better(tmp_path):
+    root = tmp_path / "rosenbrock"
+    for label, frosen in (("HC", 0.24), ("sNES", 3.0), ("CMA-ES", 1e-6)):
+        for seed in (1, 2, 3):
+            value = frosen * (1 + 0.05 * seed)
+            write_run(root / label, seed, label, -value, 1.0, extras={"frosen": value})
+    analysis = tables.analyse(results.load_tasks([root]))
+    assert analysis.metrics["rosenbrock"].lower_is_better
+    cells = analysis.tables[0].cells
+    assert cells[("CMA-ES", "rosenbrock")].bold
+    assert cells[("HC", "rosenbrock")].value == pytest.approx(0.24 * 1.1)
+
+
+def test_spearman_table_matches_scipy(hopper):
+    analysis = tables.analyse(results.load_tasks([hopper]))
+    spearman = analysis.tables[3]
+    assert spearman.rows == ["CMA-ES", "sNES", "Overall"]
+    task = results.load_tasks([hopper])[0]
+    runs = [r for v in task.variants if v.family == "CMA-ES" for r in v.runs]
+    rho, p, n = stats.spearman([r.param_size for r in runs], [r.bestgfit for r in runs])
+    cell = spearman.cells[("CMA-ES", "hopper")]
+    assert (cell.value, cell.pvalue, cell.n) == (rho, p, 16)
+    assert cell.bold == (p < 0.05) and cell.value < 0  # small |w| goes with high F here
+
+
+def test_unfinished_runs_are_skipped_with_a_note(tmp_path):
+    task = make_task(tmp_path / "t", {"sNES": (1.0, 1.0, 1.0), "sNES_s": (2.0, 1.0, 1.0)},
+                     seeds=(1, 2, 3))
+    write_run(task / "sNES", 9, "sNES", 100.0, 1.0, finished=False)
+    analysis = tables.analyse(results.load_tasks([task]))
+    assert analysis.tables[0].cells[("sNES", "t")].n == 3
+    assert any("sNES: skipped unfinished run(s), seed 9" in note for note in analysis.notes)
+
+
+def test_csv_holds_raw_numbers(hopper):
+    analysis = tables.analyse(results.load_tasks([hopper]))
+    lines = list(csv.DictReader(io.StringIO(tables.to_csv(analysis.tables[0]))))
+    assert [line["variant"] for line in lines] == sorted(SPEC)
+    cell = analysis.tables[0].cells[("CMA-ES", "hopper")]
+    assert float(lines[0]["mean"]) == cell.value and lines[0]["n"] == "8"
+
+
+def test_compare_cli_writes_everything_and_is_byte_identical(hopper, tmp_path):
+    rosen = tmp_path / "rosenbrock"
+    for label, frosen in (("HC", 0.24), ("sNES", 3.0), ("sNES_s", 1.0)):
+        for seed in (1, 2, 3, 4):
+            value = frosen * (1 + 0.05 * seed)
+            write_run(rosen / label, seed, label, -value, 1.0, extras={"frosen": value})
+    outputs = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        done = run_script(COMPARE, hopper, rosen, "-o", out, "--latex")
+        assert done.returncode == 0, done.stderr
+        outputs.append(out)
+    names = sorted(p.name for p in outputs[0].iterdir())
+    for stem in ("convergence", "violins", "scatter"):
+        for task in ("hopper", "rosenbrock"):
+            assert f"{stem}_{task}.png" in names and f"{stem}_{task}.pdf" in names
+    for expected in ("tables.md", "tables.tex", "performance.csv", "param_size.csv",
+                     "runtime.csv", "spearman.csv", "pairwise_vs_base.csv", "pairwise_all.csv"):
+        assert expected in names
+    for name in names:
+        assert (outputs[0] / name).read_bytes() == (outputs[1] / name).read_bytes(), name
+    header = (outputs[0] / "tables.md").read_text().splitlines()
+    assert "| variant | hopper | rosenbrock |" in header
+
+
+@pytest.mark.parametrize("make_bad", ["missing", "empty"])
+def test_compare_cli_bad_input_is_one_line_and_exit_2(tmp_path, make_bad):
+    folder = tmp_path / "nothing"
+    if make_bad == "empty":
+        (folder / "sub").mkdir(parents=True)
+        (folder / "sub" / "notes.txt").write_text("x")
+    done = run_script(COMPARE, folder, "-o", tmp_path / "out")
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1 and str(folder) in done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_corrupt_run_summary_is_a_clean_error(tmp_path):
+    write_run(tmp_path / "t" / "CMA-ES", 1, "CMA-ES", 1.0, 1.0)
+    (tmp_path / "t" / "CMA-ES" / "runS1.json").write_text("{broken")
+    done = run_script(COMPARE, tmp_path / "t", "-o", tmp_path / "out")
+    assert done.returncode == 2 and "runS1.json" in done.stderr
+    assert done.stderr.count("\n") == 1
+
+
+def test_plotstat_and_plotave(tmp_path):
+    folder = tmp_path / "run"
+    finals = [10.0, 14.0, 12.0]
+    for seed, final in enumerate(finals, start=1):
+        write_run(folder, seed, "sNES", final, 1.0)
+    done = run_script(PLOTSTAT, folder / "statS1.npy")
+    assert done.returncode == 0, done.stderr
+    assert (folder / "statS1.png").stat().st_size > 0
+    done = run_script(PLOTSTAT, folder)
+    assert done.returncode == 0, done.stderr
+    assert (folder / "statS_all.png").exists()
+    done = run_script(PLOTAVE, folder, "--st", tmp_path / "run.st")
+    assert done.returncode == 0, done.stderr
+    mean, std = np.mean(finals), np.std(finals)
+    expected = f"Average Generalization: {mean:.2f} +-{std:.2f} (3 S*.fit files)"
+    assert expected in done.stdout
+    assert [float(x) for x in (tmp_path / "run.st").read_text().split()] == finals
+    assert (folder / "plotave.png").exists()
+    missing = run_script(PLOTAVE, tmp_path / "nowhere")
+    assert missing.returncode == 2 and missing.stderr.count("\n") == 1
