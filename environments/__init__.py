@@ -7,7 +7,9 @@ missing is skipped; :data:`UNAVAILABLE` records why, so the command line can say
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import os
 from pathlib import Path
 
 __all__ = ["READY_DIR", "UNAVAILABLE"]
@@ -21,7 +23,33 @@ UNAVAILABLE: dict[str, str] = {}
 _MODULES = ("rosenbrock", "locomotion", "swarm")
 
 
+@contextlib.contextmanager
+def _quiet_native_stderr():
+    """Silence C-level writes to stderr (pybullet prints its build time on import)."""
+    try:
+        saved = os.dup(2)
+    except OSError:  # no stderr to redirect
+        yield
+        return
+    with open(os.devnull, "w") as devnull:
+        os.dup2(devnull.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+
+
+def _preload_pybullet() -> None:
+    with _quiet_native_stderr():
+        try:
+            importlib.import_module("pybullet")
+        except ImportError as err:
+            UNAVAILABLE["pybullet"] = str(err)
+
+
 def _register_all() -> None:
+    _preload_pybullet()
     try:
         from evorobotpy3 import policy
     except ImportError as err:  # pragma: no cover - policy is part of the framework

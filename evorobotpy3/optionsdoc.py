@@ -1,0 +1,69 @@
+"""Render the reference page of every ``.ini`` option (``docs/options.md``) from the schema.
+
+The page is generated, never edited by hand: ``python bin/options_doc.py > docs/options.md``;
+a test keeps the committed page equal to what the declarations produce.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+from . import registry
+from .config import EXP_OPTIONS
+from .evoalgo import LOOP_OPTIONS
+from .options import Option
+
+__all__ = ["render_options_reference"]
+
+
+def _table(options: Iterable[Option]) -> list[str]:
+    rows = ["| option | type | default | allowed | meaning |", "|---|---|---|---|---|"]
+    for opt in options:
+        default = "(required)" if opt.default is None else f"`{opt.default}`"
+        doc = opt.doc.replace("|", "\\|")
+        rows.append(f"| `{opt.name}` | {opt.type.__name__} | {default} | "
+                    f"{opt.describe_allowed()} | {doc} |")
+    return rows + [""]
+
+
+def render_options_reference() -> str:
+    """Markdown for every section: [EXP], [ALGO] (loop + each algorithm), [POLICY], [ENV]."""
+    registry.get_strategy("OpenAI-ES")  # make sure the built-in strategies are registered
+    out = ["# Options of the experiment files", "",
+           "Generated from the option declarations by `python bin/options_doc.py > "
+           "docs/options.md`; do not edit by hand.", "",
+           "Keys are case-insensitive; sections are `[EXP]`, `[ALGO]`, `[POLICY]` and `[ENV]`. "
+           "An unknown section or option, a value of the wrong type or out of range is an "
+           "error naming the file, section and option.", "",
+           "## [EXP]", ""]
+    out += _table(EXP_OPTIONS)
+    out += ["## [ALGO]", "", "Options of the generation loop, valid for every algorithm:", ""]
+    out += _table(LOOP_OPTIONS)
+    for name in sorted(registry.strategy_names(), key=str.lower):
+        cls = registry.get_strategy(name)
+        out += [f"### algo = {name}", ""]
+        out += _table(cls.options) if cls.options else ["(no options)", ""]
+    policy_sets = {spec.policy_options for spec in map(registry.get_task_spec,
+                                                        registry.task_names())
+                   if spec.policy_options}
+    try:
+        from .policy import POLICY_OPTIONS
+    except ImportError:
+        POLICY_OPTIONS = ()
+    if POLICY_OPTIONS:
+        policy_sets.add(tuple(POLICY_OPTIONS))
+    out += ["## [POLICY]", "", "Network and rollout options of tasks that evolve a controller "
+            "(every Gymnasium id, the locomotion and swarm tasks; not Rosenbrock):", ""]
+    for options in sorted(policy_sets, key=len, reverse=True)[:1]:
+        out += _table(options)
+    out += ["## [ENV]", "", "Options each task declares:", ""]
+    for name in sorted(registry.task_names()):
+        spec = registry.get_task_spec(name)
+        out += [f"### environment = {name}", ""]
+        if spec.doc:
+            out += [spec.doc, ""]
+        out += _table(spec.env_options) if spec.env_options else ["(no options)", ""]
+    out += ["### any other Gymnasium id", "",
+            "See the policy module's documentation for how `[ENV]` values reach the "
+            "environment's constructor.", ""]
+    return "\n".join(out)

@@ -1,0 +1,139 @@
+"""The .ini schema: valid files resolve, malformed files give one located line, exit 2."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, run_script
+
+import environments
+from evorobotpy3.config import load_experiment
+from evorobotpy3.options import ConfigError
+
+GOOD = """
+[EXP]
+environment = rosenbrock
+algo = OpenAI-ES
+[ALGO]
+maxmsteps = 0.01
+samplesize = 5
+[ENV]
+d = 10
+"""
+
+
+def test_valid_file_resolves_values_and_sources(write_ini):
+    exp = load_experiment(str(write_ini(GOOD)))
+    assert exp.environment == "rosenbrock" and exp.algo == "OpenAI-ES"
+    assert exp.algo_opts["samplesize"] == 5 and exp.algo_opts["noisestddev"] == 0.02
+    assert exp.algo_opts["maxmsteps"] == pytest.approx(0.01)
+    assert exp.sources[("ALGO", "samplesize")] == "file"
+    assert exp.sources[("ALGO", "noisestddev")] == "default"
+    assert exp.env_opts == {"d": 10}
+
+
+def test_ready_experiment_found_by_name():
+    exp = load_experiment("rosenbrock.ini", [environments.READY_DIR])
+    assert Path(exp.path) == environments.READY_DIR / "rosenbrock.ini"
+    exp2 = load_experiment("rosenbrock", [environments.READY_DIR])
+    assert exp2.path == exp.path
+
+
+# Each malformed file, and words its one-line error must contain (file, section, option,
+# what is allowed).
+MALFORMED = {
+    "unknown_section": ("[EXP]\nenvironment = rosenbrock\n[ALOG]\nmaxmsteps = 1\n",
+                        ["[ALOG]", "did you mean 'ALGO'", "allowed"]),
+    "unknown_option": ("[EXP]\nenvironment = rosenbrock\nalgo = OpenAI-ES\n[ALGO]\n"
+                       "noisestdev = 0.1\n",
+                       ["[ALGO]", "noisestdev", "did you mean 'noisestddev'"]),
+    "wrong_type_int": ("[EXP]\nenvironment = rosenbrock\n[ALGO]\nsamplesize = ten\n",
+                       ["[ALGO]", "samplesize", "integer", "'ten'"]),
+    "wrong_type_float": ("[EXP]\nenvironment = rosenbrock\n[ALGO]\nmaxmsteps = lots\n",
+                         ["[ALGO]", "maxmsteps", "number", "'lots'"]),
+    "out_of_range": ("[EXP]\nenvironment = rosenbrock\n[ALGO]\nnoisestddev = -0.5\n",
+                     ["[ALGO]", "noisestddev", "> 0"]),
+    "choice": ("[EXP]\nenvironment = rosenbrock\n[ALGO]\nwdecay = 2\n",
+               ["[ALGO]", "wdecay", "one of 0, 1"]),
+    "missing_environment": ("[EXP]\nalgo = OpenAI-ES\n", ["[EXP]", "environment", "missing"]),
+    "unknown_environment": ("[EXP]\nenvironment = rosenbrok\n",
+                            ["[EXP]", "environment", "did you mean 'rosenbrock'"]),
+    "unknown_algo": ("[EXP]\nenvironment = rosenbrock\nalgo = CMAES\n",
+                     ["[EXP]", "algo", "allowed", "OpenAI-ES"]),
+    "no_section_header": ("environment = rosenbrock\n", ["line 1", "SECTION"]),
+    "duplicate_option": ("[EXP]\nenvironment = rosenbrock\nenvironment = rosenbrock\n",
+                         ["[EXP]", "environment", "twice"]),
+    "bad_line": ("[EXP]\nenvironment = rosenbrock\nthis is not an option\n",
+                 ["line 3", "name = value"]),
+    "env_option_unknown": ("[EXP]\nenvironment = rosenbrock\n[ENV]\ndim = 5\n",
+                           ["[ENV]", "dim", "accepts: d"]),
+    "env_option_range": ("[EXP]\nenvironment = rosenbrock\n[ENV]\nd = 1\n",
+                         ["[ENV]", "d", ">= 2"]),
+    "policy_for_rosenbrock": ("[EXP]\nenvironment = rosenbrock\n[POLICY]\nnhiddens = 5\n",
+                              ["[POLICY]", "nhiddens", "takes no [POLICY] options"]),
+    "nan_value": ("[EXP]\nenvironment = rosenbrock\n[ALGO]\nmaxmsteps = nan\n",
+                  ["[ALGO]", "maxmsteps", "finite"]),
+    "zero_budget": ("[EXP]\nenvironment = rosenbrock\n[ALGO]\nmaxmsteps = 0\n",
+                    ["[ALGO]", "maxmsteps", "> 0"]),
+    "hillclimber_rate": ("[EXP]\nenvironment = rosenbrock\nalgo = hillclimber\n[ALGO]\n"
+                         "mutrate = 1.5\n", ["[ALGO]", "mutrate", "in (0, 1]"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MALFORMED))
+def test_malformed_file_raises_located_error(case, write_ini):
+    text, words = MALFORMED[case]
+    path = write_ini(text, f"{case}.ini")
+    with pytest.raises(ConfigError) as info:
+        load_experiment(str(path))
+    message = str(info.value)
+    assert str(path) in message
+    for word in words:
+        assert word in message, f"{word!r} not in {message!r}"
+    assert "\n" not in message
+
+
+def test_missing_file_suggests_ready_experiments():
+    with pytest.raises(ConfigError) as info:
+        load_experiment("rosenbrok.ini", [environments.READY_DIR])
+    assert "rosenbrok.ini" in str(info.value)
+    assert "did you mean 'rosenbrock.ini'" in str(info.value)
+
+
+@pytest.mark.parametrize("case", ["unknown_option", "out_of_range", "missing_environment"])
+def test_cli_prints_one_line_and_exits_2(case, write_ini, tmp_path):
+    path = write_ini(MALFORMED[case][0], f"{case}.ini")
+    proc = run_script("es.py", "-f", str(path), "-o", str(tmp_path / "out"))
+    assert proc.returncode == 2
+    lines = [ln for ln in proc.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, proc.stderr
+    assert lines[0].startswith("es.py: ") and str(path) in lines[0]
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_missing_file(tmp_path):
+    proc = run_script("es.py", "-f", str(tmp_path / "nope.ini"))
+    assert proc.returncode == 2 and "no such experiment file" in proc.stderr
+    assert "Traceback" not in proc.stderr
+
+
+def test_info_reports_every_option_and_source(write_ini):
+    proc = run_script("es.py", "-f", str(write_ini(GOOD)), "--info")
+    assert proc.returncode == 0, proc.stderr
+    out = proc.stdout
+    assert "parameters   10" in out
+    assert "OpenAI-ES" in out
+    assert "samplesize           5              (file)" in out
+    assert "noisestddev          0.02           (default)" in out
+    assert "10 per generation" in out
+    assert "budget       10000 environment steps" in out
+
+
+def test_options_reference_is_in_sync():
+    from evorobotpy3.optionsdoc import render_options_reference
+
+    committed = (ROOT / "docs" / "options.md").read_text(encoding="utf-8")
+    assert committed == render_options_reference(), (
+        "docs/options.md is stale: run python bin/options_doc.py > docs/options.md")
