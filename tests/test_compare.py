@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import importlib.util
 import io
 import json
 import subprocess
@@ -12,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evorobotpy3 import results, stats, tables
+from evorobotpy3 import plots, results, stats, tables
 
 ROOT = Path(__file__).resolve().parent.parent
 COMPARE = ROOT / "bin" / "compare.py"
@@ -77,8 +78,24 @@ def hopper(tmp_path_factory) -> Path:
 
 
 def run_script(script: Path, *args, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """Run a bin/ script in a fresh interpreter (slow: use for cross-process checks only)."""
     return subprocess.run([sys.executable, str(script), *map(str, args)], capture_output=True,
                           text=True, cwd=cwd, timeout=120)
+
+
+def script_main(script: Path):
+    """The ``main(argv)`` of a bin/ script, loaded in this process."""
+    spec = importlib.util.spec_from_file_location(f"bin_{script.stem}", script)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.main
+
+
+def call(script: Path, capsys, *args) -> tuple[int, str, str]:
+    """Run a bin/ script's main in-process: (exit code, stdout, stderr)."""
+    code = script_main(script)([str(arg) for arg in args])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
 
 
 def test_load_tasks_groups_variant_folders_and_reads_the_runs(hopper):
@@ -177,18 +194,18 @@ def test_csv_holds_raw_numbers(hopper):
     assert float(lines[0]["mean"]) == cell.value and lines[0]["n"] == "8"
 
 
-def test_compare_cli_writes_everything_and_is_byte_identical(hopper, tmp_path):
+def test_compare_cli_writes_everything_and_is_byte_identical(hopper, tmp_path, capsys):
     rosen = tmp_path / "rosenbrock"
     for label, frosen in (("HC", 0.24), ("sNES", 3.0), ("sNES_s", 1.0)):
         for seed in (1, 2, 3, 4):
             value = frosen * (1 + 0.05 * seed)
             write_run(rosen / label, seed, label, -value, 1.0, extras={"frosen": value})
-    outputs = []
-    for name in ("a", "b"):
-        out = tmp_path / name
-        done = run_script(COMPARE, hopper, rosen, "-o", out, "--latex")
-        assert done.returncode == 0, done.stderr
-        outputs.append(out)
+    outputs = [tmp_path / "a", tmp_path / "b"]
+    code, out, err = call(COMPARE, capsys, hopper, rosen, "-o", outputs[0], "--latex")
+    assert code == 0, err
+    assert "2 task(s), 7 variant(s), 44 finished run(s)" in out
+    done = run_script(COMPARE, hopper, rosen, "-o", outputs[1], "--latex")  # another process
+    assert done.returncode == 0, done.stderr
     names = sorted(p.name for p in outputs[0].iterdir())
     for stem in ("convergence", "violins", "scatter"):
         for task in ("hopper", "rosenbrock"):
@@ -203,42 +220,66 @@ def test_compare_cli_writes_everything_and_is_byte_identical(hopper, tmp_path):
 
 
 @pytest.mark.parametrize("make_bad", ["missing", "empty"])
-def test_compare_cli_bad_input_is_one_line_and_exit_2(tmp_path, make_bad):
+def test_compare_cli_bad_input_is_one_line_and_exit_2(tmp_path, make_bad, capsys):
     folder = tmp_path / "nothing"
     if make_bad == "empty":
         (folder / "sub").mkdir(parents=True)
         (folder / "sub" / "notes.txt").write_text("x")
-    done = run_script(COMPARE, folder, "-o", tmp_path / "out")
-    assert done.returncode == 2
-    assert done.stderr.count("\n") == 1 and str(folder) in done.stderr
-    assert "Traceback" not in done.stderr
+    code, _, err = call(COMPARE, capsys, folder, "-o", tmp_path / "out")
+    assert code == 2
+    assert err.count("\n") == 1 and str(folder) in err
+    assert not (tmp_path / "out").exists()
 
 
-def test_corrupt_run_summary_is_a_clean_error(tmp_path):
+def test_corrupt_run_summary_is_a_clean_error(tmp_path, capsys):
     write_run(tmp_path / "t" / "CMA-ES", 1, "CMA-ES", 1.0, 1.0)
     (tmp_path / "t" / "CMA-ES" / "runS1.json").write_text("{broken")
-    done = run_script(COMPARE, tmp_path / "t", "-o", tmp_path / "out")
-    assert done.returncode == 2 and "runS1.json" in done.stderr
-    assert done.stderr.count("\n") == 1
+    code, _, err = call(COMPARE, capsys, tmp_path / "t", "-o", tmp_path / "out")
+    assert code == 2 and "runS1.json" in err and err.count("\n") == 1
 
 
-def test_plotstat_and_plotave(tmp_path):
+def test_only_unfinished_runs_is_a_clean_error(tmp_path, capsys):
+    write_run(tmp_path / "t" / "xNES", 1, "xNES", 1.0, 1.0, finished=False)
+    code, _, err = call(COMPARE, capsys, tmp_path / "t", "-o", tmp_path / "out")
+    assert code == 2 and "no finished runs" in err
+
+
+def test_hold_on_grid_holds_the_last_record():
+    grid = np.array([0.0, 5.0, 10.0, 15.0, 30.0])
+    held = plots.hold_on_grid(np.array([10.0, 5.0, 20.0]), np.array([2.0, 1.0, 3.0]), grid)
+    np.testing.assert_array_equal(held, [np.nan, 1.0, 2.0, 2.0, 3.0])
+
+
+def test_convergence_curves_average_the_held_runs(tmp_path):
+    task_folder = make_task(tmp_path / "t", {"sNES": (10.0, 1.0, 1.0)}, seeds=(1, 2, 3))
+    task = results.load_tasks([task_folder])[0]
+    grid, curves = plots.convergence_curves(task, results.FITNESS, points=11)
+    mean, std, runs = curves["sNES"]
+    assert runs == 3 and grid[-1] == 10000.0
+    finals = [run.bestgfit for run in task.variants[0].runs]
+    assert mean[-1] == pytest.approx(np.mean(finals)) and std[-1] == pytest.approx(np.std(finals))
+    assert np.isnan(mean[0])  # no run has a record at 0 steps
+
+
+def test_plotstat_and_plotave(tmp_path, capsys):
     folder = tmp_path / "run"
     finals = [10.0, 14.0, 12.0]
     for seed, final in enumerate(finals, start=1):
         write_run(folder, seed, "sNES", final, 1.0)
-    done = run_script(PLOTSTAT, folder / "statS1.npy")
-    assert done.returncode == 0, done.stderr
+    code, _, err = call(PLOTSTAT, capsys, folder / "statS1.npy")
+    assert code == 0, err
     assert (folder / "statS1.png").stat().st_size > 0
-    done = run_script(PLOTSTAT, folder)
-    assert done.returncode == 0, done.stderr
+    code, _, err = call(PLOTSTAT, capsys, folder)
+    assert code == 0, err
     assert (folder / "statS_all.png").exists()
-    done = run_script(PLOTAVE, folder, "--st", tmp_path / "run.st")
-    assert done.returncode == 0, done.stderr
+    code, out, err = call(PLOTAVE, capsys, folder, "--st", tmp_path / "run.st")
+    assert code == 0, err
     mean, std = np.mean(finals), np.std(finals)
     expected = f"Average Generalization: {mean:.2f} +-{std:.2f} (3 S*.fit files)"
-    assert expected in done.stdout
+    assert expected in out
     assert [float(x) for x in (tmp_path / "run.st").read_text().split()] == finals
     assert (folder / "plotave.png").exists()
-    missing = run_script(PLOTAVE, tmp_path / "nowhere")
-    assert missing.returncode == 2 and missing.stderr.count("\n") == 1
+    code, _, err = call(PLOTAVE, capsys, tmp_path / "nowhere")
+    assert code == 2 and err.count("\n") == 1 and "nowhere" in err
+    code, _, err = call(PLOTSTAT, capsys, tmp_path)
+    assert code == 2 and "no statS" in err
