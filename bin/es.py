@@ -23,9 +23,13 @@ import environments  # noqa: E402  (registers the tasks)
 from evorobotpy3 import runner  # noqa: E402
 from evorobotpy3.config import load_experiment  # noqa: E402
 from evorobotpy3.evoalgo import Progress  # noqa: E402
+from evorobotpy3.mpi import process_is_root  # noqa: E402
 from evorobotpy3.options import ConfigError  # noqa: E402
 
 PROG = "es.py"
+
+#: False on MPI ranks other than 0: they print nothing (rank 0 reports for all of them).
+IS_ROOT = True
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
@@ -64,7 +68,8 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
 
 
 def fail(message: str, code: int = 2) -> int:
-    print(f"{PROG}: {message}", file=sys.stderr)
+    if IS_ROOT:
+        print(f"{PROG}: {message}", file=sys.stderr)
     return code
 
 
@@ -104,8 +109,9 @@ class StopFlag:
         if self.requested:
             raise KeyboardInterrupt
         self.requested = True
-        print(f"{PROG}: stopping after this generation (signal {signum}); "
-              "resume later with --resume", file=sys.stderr, flush=True)
+        if IS_ROOT:
+            print(f"{PROG}: stopping after this generation (signal {signum}); "
+                  "resume later with --resume", file=sys.stderr, flush=True)
 
     def __call__(self) -> bool:
         return self.requested
@@ -145,7 +151,7 @@ def do_evolve(args: argparse.Namespace, exp) -> int:
     for label, variant in variants:
         target = folder / label if label else folder
         target.mkdir(parents=True, exist_ok=True)
-        runner.copy_ini(variant, target)
+        runner.write_experiment_ini(variant, target)
         if label:
             print(f"=== {label} -> {target}", flush=True)
         for outcome in runner.evolve(variant, seeds, target, workers=args.workers,
@@ -168,8 +174,12 @@ def do_evolve(args: argparse.Namespace, exp) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    global IS_ROOT
     args = parse_args(sys.argv[1:] if argv is None else argv)
     try:
+        IS_ROOT = process_is_root()
+        if not IS_ROOT:
+            sys.stdout = open(os.devnull, "w", encoding="utf-8")  # noqa: SIM115
         exp = load_experiment(args.fileini, [environments.READY_DIR])
         if args.info:
             task = exp.build_task()

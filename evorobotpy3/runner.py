@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import re
-import shutil
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -126,7 +125,9 @@ def evolve(exp: Experiment, run_seeds: Sequence[int], folder: Path, workers: int
     task = exp.build_task()
     own_evaluator = evaluator is None
     if evaluator is None:
-        evaluator = create_evaluator(exp, task, workers)
+        evaluator = create_evaluator(exp, task, workers, notify=notify)
+    if not evaluator.is_root:  # MPI ranks other than 0 stay silent
+        notify = lambda _m: None  # noqa: E731
     fresh_state = {k: np.array(v, copy=True) for k, v in task.get_state().items()}
     try:
         for seed in run_seeds:
@@ -139,7 +140,7 @@ def evolve(exp: Experiment, run_seeds: Sequence[int], folder: Path, workers: int
             if exists and not (resume or force):
                 raise ConfigError(f"{folder}: seed {seed} has an unfinished run; use --resume "
                                   "to continue it or --force to start it again")
-            if force and not resume:
+            if force and not resume and evaluator.is_root:
                 for stale in (paths.checkpoint, paths.json, paths.fit, paths.stat, paths.best,
                               paths.bestg):
                     stale.unlink(missing_ok=True)
@@ -193,9 +194,20 @@ def post_evaluate(exp: Experiment, task: Task, params: np.ndarray, run_seed: int
     return PostEvaluation([r.fitness for r in results], [r.steps for r in results])
 
 
-def copy_ini(exp: Experiment, folder: Path) -> None:
-    """Keep a copy of the experiment file next to the results (once)."""
-    target = Path(folder) / Path(exp.path).name
-    if not target.exists():
-        Path(folder).mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(exp.path, target)
+def write_experiment_ini(exp: Experiment, folder: Path) -> Path:
+    """Write the resolved experiment (every value, defaults included) as ``experiment.ini``.
+
+    The file makes a result folder self-describing and re-runnable with ``-f``; an existing
+    one is left untouched.
+    """
+    target = Path(folder) / "experiment.ini"
+    if target.exists():
+        return target
+    lines = [f"# resolved from {exp.path} ({variant_label(exp.algo, exp.algo_opts)})",
+             "[EXP]", f"environment = {exp.environment}", f"algo = {exp.algo}"]
+    for section, values in (("ALGO", exp.algo_opts), ("POLICY", exp.policy_opts),
+                            ("ENV", exp.env_opts)):
+        if values:
+            lines += ["", f"[{section}]"] + [f"{k} = {v}" for k, v in values.items()]
+    runfiles.write_text(target, "\n".join(lines) + "\n")
+    return target
