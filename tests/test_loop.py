@@ -225,3 +225,35 @@ def test_atomic_write_leaves_old_file_on_failure(tmp_path, monkeypatch):
         runfiles.save_array(target, np.arange(5.0))
     assert target.read_bytes() == before
     assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_sigterm_stops_cleanly_and_resume_completes_identically(tmp_path):
+    """A cluster's time limit (SIGTERM) saves after the current generation; --resume
+    finishes the run with the same files as an uninterrupted run."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from conftest import BIN
+
+    ini = _ini(tmp_path, budget=0.08)
+    full = tmp_path / "full"
+    assert run_script("es.py", "-f", str(ini), "-o", str(full), "-q").returncode == 0
+    part = tmp_path / "part"
+    proc = subprocess.Popen([sys.executable, str(BIN / "es.py"), "-f", str(ini), "-o",
+                             str(part)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    assert proc.stdout is not None
+    first = proc.stdout.readline()          # the first progress line: evolution is running
+    assert first.startswith("Seed 1 (")
+    time.sleep(0.3)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "stopping after this generation" in err and "Traceback" not in err
+    payload = json.loads((part / "runS1.json").read_text())
+    assert payload["finished"] is False and 0 < payload["steps"] < 80000
+    resumed = run_script("es.py", "-f", str(ini), "-o", str(part), "--resume", "-q")
+    assert resumed.returncode == 0, resumed.stderr
+    assert _files(part) == _files(full)
