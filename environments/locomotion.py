@@ -86,6 +86,7 @@ GRAVITY = 9.8
 SOLVER_ITERATIONS = 5
 CONTACT_ERP = 0.9
 TARGET_X, TARGET_Y = 1e3, 0.0  # the walk target, 1 km along +x
+OBS_CLIP = 5.0  # observations are clipped to [-5, 5]
 RESET_NOISE = 0.1  # actuated joints start at U(-0.1, 0.1) rad
 LOAD_FLAGS = (pybullet.URDF_USE_SELF_COLLISION
               | pybullet.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
@@ -140,8 +141,8 @@ class LocomotionEnv(gymnasium.Env):
         self.legacy_first_potential = bool(legacy_first_potential)
         high = np.ones(self.model.act_dim, dtype=np.float32)
         self.action_space = gymnasium.spaces.Box(-high, high, dtype=np.float32)
-        inf = np.full(self.model.obs_dim, np.inf, dtype=np.float32)
-        self.observation_space = gymnasium.spaces.Box(-inf, inf, dtype=np.float32)
+        bound = np.full(self.model.obs_dim, OBS_CLIP, dtype=np.float32)  # obs are clipped
+        self.observation_space = gymnasium.spaces.Box(-bound, bound, dtype=np.float32)
         self._client = -1
         self._snapshot = -1
         self._no_contacts = [0.0] * len(self.model.feet)
@@ -266,8 +267,8 @@ class LocomotionEnv(gymnasium.Env):
         obs = np.array(values, dtype=np.float32)
         self._unclipped_joints = obs[8:self._contact_start].copy() if self._keeps_joint_speeds \
             else None
-        np.minimum(obs, 5.0, out=obs)
-        np.maximum(obs, -5.0, out=obs)
+        np.minimum(obs, OBS_CLIP, out=obs)
+        np.maximum(obs, -OBS_CLIP, out=obs)
         # |scaled position| > 0.99 in float32, as the reference counts; clipping at 5 cannot
         # change the outcome of that test
         self._joints_at_limit = int(np.count_nonzero(np.absolute(obs[self._position_slots]) > 0.99))
@@ -372,9 +373,12 @@ class LocomotionEnv(gymnasium.Env):
 
     def _standard_reward(self, alive: bool, progress: float, action: np.ndarray) -> float:
         """alive + progress + electricity + joints-at-limit cost (+ a feet-collision cost of 0)."""
+        # np.add.reduce(x) / n is what x.mean() computes (same dtype and rounding), minus
+        # the Python-level overhead of ndarray.mean
         joint_speeds = self._unclipped_joints[1::2]
-        electricity = -2.0 * float(np.abs(action * joint_speeds).mean())
-        electricity += -0.1 * float(np.square(action).mean())
+        n = joint_speeds.size
+        electricity = -2.0 * float(np.add.reduce(np.absolute(action * joint_speeds)) / n)
+        electricity += -0.1 * float(np.add.reduce(np.square(action)) / n)
         limit_cost = float(-0.1 * self._joints_at_limit)
         return sum([1.0 if alive else -1.0, progress, electricity, limit_cost, 0.0])
 
