@@ -72,11 +72,12 @@ def _figures(task_list: list[results.Task], analysis: tables.Analysis, out: Path
         log_scale = None if logy == "auto" else logy == "on"
         written += plots.plot_convergence(task, metric, out / f"convergence_{slug}", log_scale,
                                           points)
-        written += plots.plot_violins(task, metric, out / f"violins_{slug}")
+        written += plots.plot_violins(task, metric, out / f"violins_{slug}", log_scale)
         overall = spearman.cells.get((tables.OVERALL, task.name))
         rho = overall.value if overall else float("nan")
         pvalue = overall.pvalue if overall else float("nan")
-        written += plots.plot_scatter(task, metric, out / f"scatter_{slug}", rho, pvalue)
+        written += plots.plot_scatter(task, metric, out / f"scatter_{slug}", rho, pvalue,
+                                      log_scale)
     return written
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib.colors as mcolors
@@ -22,6 +23,7 @@ from .results import BESTFIT, BESTGFIT, STEPS, Metric, Task, base_of, family_of
 __all__ = [
     "step_grid",
     "hold_on_grid",
+    "Curve",
     "convergence_curves",
     "variant_colour",
     "save_figure",
@@ -76,12 +78,22 @@ def hold_on_grid(steps: np.ndarray, values: np.ndarray, grid: np.ndarray) -> np.
     return held
 
 
-def convergence_curves(task: Task, metric: Metric, points: int = 200
-                       ) -> tuple[np.ndarray, dict[str, tuple[np.ndarray, np.ndarray, int]]]:
-    """Per variant: (mean, std, runs) of the performance on a common step grid.
+@dataclass(frozen=True)
+class Curve:
+    """One variant's runs on the step grid: mean, std, lowest value and number of runs."""
 
-    Performance is ``metric.sign × bestgfit`` from the stat files; mean and std at a grid
-    point use the runs that have a record there.
+    mean: np.ndarray
+    std: np.ndarray
+    minimum: np.ndarray
+    runs: int
+
+
+def convergence_curves(task: Task, metric: Metric, points: int = 200
+                       ) -> tuple[np.ndarray, dict[str, Curve]]:
+    """Per variant, the performance of its runs on a common step grid.
+
+    Performance is ``metric.sign × bestgfit`` from the stat files; mean, std and minimum
+    at a grid point use the runs that have a record there (NaN where none has).
     """
     stats_by_variant = {variant.label: [run.stat() for run in variant.runs]
                         for variant in task.variants}
@@ -95,13 +107,12 @@ def convergence_curves(task: Task, metric: Metric, points: int = 200
         if not held:
             continue
         stack = np.vstack(held)
-        counts = np.sum(np.isfinite(stack), axis=0)
-        mean = np.full(grid.shape, np.nan)
-        std = np.full(grid.shape, np.nan)
-        has = counts > 0
+        has = np.any(np.isfinite(stack), axis=0)
+        mean, std, minimum = (np.full(grid.shape, np.nan) for _ in range(3))
         mean[has] = np.nanmean(stack[:, has], axis=0)
         std[has] = np.nanstd(stack[:, has], axis=0)
-        curves[label] = (mean, std, len(held))
+        minimum[has] = np.nanmin(stack[:, has], axis=0)
+        curves[label] = Curve(mean, std, minimum, len(held))
     return grid, curves
 
 
@@ -126,17 +137,21 @@ def _axis_label(metric: Metric) -> str:
 
 def plot_convergence(task: Task, metric: Metric, stem: Path, log_scale: bool | None = None,
                      points: int = 200) -> list[Path]:
-    """Figure 5: mean ± std of the best post-evaluated performance against steps."""
+    """Figure 5: mean ± std of the best post-evaluated performance against steps.
+
+    On a log axis mean − std is often ≤ 0; there the band's lower edge is the lowest run
+    at that point instead (max(mean − std, lowest run)), so the band stays within the data.
+    """
     grid, curves = convergence_curves(task, metric, points)
     log_scale = metric.log_scale if log_scale is None else log_scale
     figure, axes = plt.subplots(figsize=(7, 4.5))
-    for label, (mean, std, runs) in curves.items():
+    for label, curve in curves.items():
         colour = variant_colour(label)
-        low, high = mean - std, mean + std
+        low, high = curve.mean - curve.std, curve.mean + curve.std
         if log_scale:
-            floor = np.nanmin(mean[mean > 0]) * 1e-3 if np.any(mean > 0) else 1e-12
-            low = np.maximum(low, floor)
-        axes.plot(grid, mean, color=colour, label=f"{label} (n={runs})", linewidth=1.4)
+            low = np.fmax(low, curve.minimum)
+        axes.plot(grid, curve.mean, color=colour, label=f"{label} (n={curve.runs})",
+                  linewidth=1.4)
         axes.fill_between(grid, low, high, color=colour, alpha=0.15, linewidth=0)
     if log_scale:
         axes.set_yscale("log")
@@ -150,8 +165,23 @@ def plot_convergence(task: Task, metric: Metric, stem: Path, log_scale: bool | N
     return save_figure(figure, stem)
 
 
-def plot_violins(task: Task, metric: Metric, stem: Path) -> list[Path]:
-    """Figure 6: the distribution of final performance per variant (white line: median)."""
+def _log_values(samples: list[np.ndarray]) -> tuple[list[np.ndarray], str]:
+    """log10 of the samples for a log-scale measure; zeros (an exact optimum) are drawn
+    at a tenth of the smallest positive value, which the axis label says."""
+    positive = np.concatenate([s[s > 0] for s in samples]) if samples else np.array([])
+    floor = float(positive.min()) / 10.0 if positive.size else 1e-300
+    clipped = any(np.any(s <= 0) for s in samples)
+    note = f" (≤ 0 drawn at {floor:.1e})" if clipped else ""
+    return [np.log10(np.maximum(s, floor)) for s in samples], note
+
+
+def plot_violins(task: Task, metric: Metric, stem: Path, log_scale: bool | None = None
+                 ) -> list[Path]:
+    """Figure 6: the distribution of final performance per variant (white line: median).
+
+    Each run is also drawn as a dot; variants whose runs are all equal get dots only.  For
+    a log-scale measure the violins show log10 of the values.
+    """
     labels, samples = [], []
     for variant in task.variants:
         values = [metric.performance(run) for run in variant.runs]
@@ -159,6 +189,11 @@ def plot_violins(task: Task, metric: Metric, stem: Path) -> list[Path]:
         if values:
             labels.append(variant.label)
             samples.append(np.asarray(values))
+    log_scale = metric.log_scale if log_scale is None else log_scale
+    ylabel = metric.name if metric.lower_is_better else "performance F"
+    if log_scale and samples:
+        samples, note = _log_values(samples)
+        ylabel = f"log10 {ylabel}{note}"
     figure, axes = plt.subplots(figsize=(max(4.0, 0.8 * len(labels) + 2), 4.5))
     positions = np.arange(1, len(labels) + 1)
     spread = [i for i, s in enumerate(samples) if len(s) > 1 and np.ptp(s) > 0]
@@ -175,26 +210,36 @@ def plot_violins(task: Task, metric: Metric, stem: Path) -> list[Path]:
         jitter = np.linspace(-0.08, 0.08, len(sample)) if len(sample) > 1 else np.zeros(1)
         axes.scatter(positions[i] + jitter, sample, s=9, color="black", zorder=3)
     axes.set_xticks(positions, labels, rotation=45, ha="right")
-    axes.set_ylabel(metric.name if metric.lower_is_better else "performance F")
-    if metric.log_scale and samples and all(np.all(s > 0) for s in samples):
-        axes.set_yscale("log")
+    axes.set_ylabel(ylabel)
     axes.set_title(f"{task.name}: final performance")
     axes.grid(True, axis="y", alpha=0.3)
     figure.tight_layout()
     return save_figure(figure, stem)
 
 
-def plot_scatter(task: Task, metric: Metric, stem: Path, rho: float, pvalue: float
-                 ) -> list[Path]:
-    """Figure 7: |w| against performance for every finished run, with Spearman ρ."""
+def plot_scatter(task: Task, metric: Metric, stem: Path, rho: float, pvalue: float,
+                 log_scale: bool | None = None) -> list[Path]:
+    """Figure 7: |w| against performance for every finished run, with Spearman ρ.
+
+    A log-scale measure gets a symmetric-log axis (linear below its smallest positive
+    value), so that exact zeros stay visible.
+    """
     figure, axes = plt.subplots(figsize=(6, 4.5))
+    everything = []
     for variant in task.variants:
         points = [(run.param_size, metric.performance(run)) for run in variant.runs
                   if run.param_size is not None]
         if points:
             sizes, performances = zip(*points, strict=True)
+            everything += performances
             axes.scatter(sizes, performances, s=18, color=variant_colour(variant.label),
                          edgecolors="black", linewidths=0.3, label=variant.label)
+    log_scale = metric.log_scale if log_scale is None else log_scale
+    positive = [v for v in everything if v > 0]
+    if log_scale and positive:
+        axes.set_yscale("symlog", linthresh=min(positive))
+        if min(everything) >= 0:
+            axes.set_ylim(bottom=0, top=max(positive) * 10)
     axes.set_xlabel("|w| (mean absolute parameter of bestgS)")
     axes.set_ylabel(metric.name if metric.lower_is_better else "performance F")
     rho_text = "—" if not math.isfinite(rho) else f"{rho:.3f}"

@@ -135,14 +135,14 @@ def _summary_column(task: Task, measure: Callable[[Run], float | None], best: st
     means = [s.mean for s in summaries.values() if s.n]
     target = None
     if means and best is not None:
-        target = round(min(means) if best == "min" else max(means), 12)
+        target = min(means) if best == "min" else max(means)
     cells = {}
     for label, summary in summaries.items():
         mark = ""
         base = base_of(label)
         if base != label and base in summaries and test.differ(label, base, options.alpha):
             mark = UP if summary.mean > summaries[base].mean else DOWN
-        bold = bool(summary.n) and target is not None and round(summary.mean, 12) == target
+        bold = bool(summary.n) and target is not None and summary.mean == target
         cells[label] = Cell(summary.n, summary.mean, summary.std, bold, mark)
     return cells, test
 
@@ -301,13 +301,26 @@ def analyse(tasks: Sequence[Task], options: Options | None = None) -> Analysis:
 # ----------------------------------------------------------------------------- rendering
 
 
-def _number(value: float, digits: int) -> str:
-    return "—" if not math.isfinite(value) else f"{value:,.{digits}f}"
+def _tiny(value: float, digits: int) -> bool:
+    """True for a non-zero value that fixed-point with ``digits`` decimals shows as 0."""
+    return math.isfinite(value) and value != 0 and abs(value) < 0.5 * 10.0**-digits
+
+
+def _number(value: float, digits: int, scientific: bool | None = None) -> str:
+    """Fixed-point with thousands separators, or scientific for values that would print
+    as zero (F_rosen of a solved Rosenbrock run is ~1e-30)."""
+    if not math.isfinite(value):
+        return "—"
+    if scientific is None:
+        scientific = _tiny(value, digits)
+    return f"{value:.{digits}e}" if scientific else f"{value:,.{digits}f}"
 
 
 def _pvalue(p: float) -> str:
     if not math.isfinite(p):
         return "—"
+    if p == 0:
+        return "0"
     return f"{p:.2e}" if p < 1e-3 else f"{p:.4f}"
 
 
@@ -319,7 +332,9 @@ def _cell_text(table: Table, cell: Cell | None, digits: int, bold: Callable[[str
         text = _number(cell.value, digits)
         text = bold(text) if cell.bold else text
         return f"{text} (p={_pvalue(cell.pvalue)}, n={cell.n})"
-    text = f"{_number(cell.value, digits)}{pm}{_number(cell.spread, digits)}"
+    scientific = _tiny(cell.value, digits)  # the std follows the mean's notation
+    text = (f"{_number(cell.value, digits, scientific)}{pm}"
+            f"{_number(cell.spread, digits, scientific)}")
     text = bold(text) if cell.bold else text
     if cell.mark:
         text += f" {marks[cell.mark]}"

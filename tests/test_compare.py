@@ -254,11 +254,12 @@ def test_convergence_curves_average_the_held_runs(tmp_path):
     task_folder = make_task(tmp_path / "t", {"sNES": (10.0, 1.0, 1.0)}, seeds=(1, 2, 3))
     task = results.load_tasks([task_folder])[0]
     grid, curves = plots.convergence_curves(task, results.FITNESS, points=11)
-    mean, std, runs = curves["sNES"]
-    assert runs == 3 and grid[-1] == 10000.0
+    curve = curves["sNES"]
+    assert curve.runs == 3 and grid[-1] == 10000.0
     finals = [run.bestgfit for run in task.variants[0].runs]
-    assert mean[-1] == pytest.approx(np.mean(finals)) and std[-1] == pytest.approx(np.std(finals))
-    assert np.isnan(mean[0])  # no run has a record at 0 steps
+    assert curve.mean[-1] == pytest.approx(np.mean(finals))
+    assert curve.std[-1] == pytest.approx(np.std(finals)) and curve.minimum[-1] == min(finals)
+    assert np.isnan(curve.mean[0])  # no run has a record at 0 steps
 
 
 def test_plotstat_and_plotave(tmp_path, capsys):
