@@ -5,12 +5,21 @@ number of episodes and whether each job collects normalisation data – and gets
 :class:`~evorobotpy3.task.EvalResult` per row, in row order.  Because every job carries
 its own seed and results are returned in order, the outcome does not depend on which
 process ran which job.
+
+* :class:`SerialEvaluator` – in the calling process (``-w 1``, the default);
+* :class:`~evorobotpy3.workers.ProcessEvaluator` – ``-w N`` persistent local worker
+  processes, jobs handed out one at a time as workers become free, dead workers replaced;
+* :class:`~evorobotpy3.mpi.MPIEvaluator` – every MPI rank runs the same loop and evaluates
+  a static share of the rows; the results are all-gathered.
+
+:func:`create_evaluator` picks one: MPI whenever the program was launched by ``mpiexec``
+(or ``srun``) with more than one process, else serial or local workers by ``-w``.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -20,7 +29,19 @@ from .task import EvalResult, Task
 if TYPE_CHECKING:
     from .config import Experiment
 
-__all__ = ["Evaluator", "SerialEvaluator", "create_evaluator"]
+__all__ = ["EvaluationError", "Evaluator", "SerialEvaluator", "create_evaluator"]
+
+
+class EvaluationError(RuntimeError):
+    """A job failed where it ran (a worker process or an MPI rank raised).
+
+    ``str(err)`` is one line naming the job and the worker's error; ``details`` holds the
+    worker's full traceback text, when there is one.
+    """
+
+    def __init__(self, message: str, details: str = "") -> None:
+        super().__init__(message)
+        self.details = details
 
 
 class Evaluator(ABC):
@@ -39,6 +60,14 @@ class Evaluator(ABC):
     @abstractmethod
     def set_task_state(self, state: Mapping[str, np.ndarray]) -> None:
         """Install shared task state (normaliser) wherever evaluations run."""
+
+    def agree_stop(self, requested: bool) -> bool:
+        """Whether the run stops now, given this process's stop request.
+
+        Collective under MPI (any rank's request stops every rank, so no rank is left
+        waiting for the others); elsewhere the request itself.
+        """
+        return bool(requested)
 
     def close(self) -> None:
         """Stop workers and release resources."""
@@ -66,8 +95,20 @@ class SerialEvaluator(Evaluator):
         self.task.set_state(state)
 
 
-def create_evaluator(exp: Experiment, task: Task, workers: int = 1) -> Evaluator:
-    """The evaluator for ``-w workers`` (1 = serial, in this process)."""
+def create_evaluator(exp: Experiment, task: Task, workers: int = 1, *,
+                     notify: Callable[[str], None] | None = None) -> Evaluator:
+    """The evaluator for this process: MPI when launched by ``mpiexec -n K`` (K > 1,
+    whatever ``workers`` says), else serial for ``workers == 1`` and ``workers`` local
+    processes otherwise.  ``notify`` receives one-line notices (a replaced worker)."""
     if workers < 1:
         raise ValueError(f"-w must be at least 1, got {workers}")
-    return SerialEvaluator(task)
+    from . import mpi
+
+    comm = mpi.world_comm()
+    if comm is not None:
+        return mpi.MPIEvaluator(task, comm)
+    if workers == 1:
+        return SerialEvaluator(task)
+    from .workers import ProcessEvaluator
+
+    return ProcessEvaluator(exp, workers, notify=notify)

@@ -231,7 +231,7 @@ class Run:
                 self.progress(Progress(self.seed, self.gen, self.steps, self.budget,
                                        self.bestfit, self.bestgfit, float(last[3]),
                                        float(last[4]), float(last[5]), elapsed, self.invalid))
-            if self.should_stop():
+            if self.evaluator.agree_stop(self.should_stop()):  # collective under MPI
                 break
             if now - last_save >= saveeach and self.steps < self.budget:
                 self.save(elapsed, finished=False)

@@ -1,0 +1,329 @@
+"""Local worker processes for ``-w N``: a pool that survives the death of a worker.
+
+Each worker is a persistent process started with the ``spawn`` method (PyBullet clients
+and multi-threaded BLAS do not survive ``fork``); it builds its own task from the
+(pickled) :class:`~evorobotpy3.config.Experiment` and then serves jobs over a pipe.  BLAS
+is limited to one thread in the workers: the thread variables are set in the environment
+the worker starts with, before it imports numpy, and threadpoolctl caps whatever BLAS is
+loaded anyway.  The parent keeps one job in flight per worker and hands the next one to
+whichever worker finishes first (episode lengths vary from tens of steps to a thousand).
+
+Messages (pickled, between our own processes only):
+
+* parent → worker: ``("state", dict)`` (a new normaliser), ``("job", key, genome, seed,
+  episodes, collect)``, ``("stop",)``;
+* worker → parent: ``("ready",)``, ``("done", key, EvalResult)``, ``("error", key, summary,
+  traceback)``, ``("broken", summary, traceback)`` when the task cannot be built.
+
+A worker that dies (killed, a segfault in a native library) is noticed through its process
+sentinel or a closed pipe; it is replaced and its in-flight job goes back to the queue –
+same genome and job seed, so the same numbers.  A job that raises ends the batch with an
+:class:`~evorobotpy3.evaluation.EvaluationError` carrying the worker's message.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import multiprocessing.connection as mpc
+import os
+import signal
+import traceback
+from collections import deque
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .evaluation import EvaluationError, Evaluator
+from .task import EvalResult
+
+if TYPE_CHECKING:
+    from .config import Experiment
+
+__all__ = ["MAX_DEATHS_PER_JOB", "ProcessEvaluator", "SINGLE_THREAD_ENV"]
+
+#: Environment of a worker at start: one BLAS/OpenMP thread each.
+SINGLE_THREAD_ENV = {name: "1" for name in (
+    "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")}
+
+#: A job that has killed this many workers is not tried again (the run stops with an error).
+MAX_DEATHS_PER_JOB = 3
+
+#: Seconds a stopping worker may take before it is killed.
+_STOP_GRACE = 2.0
+
+
+# ---------------------------------------------------------------------- worker side
+def _worker_main(conn: mpc.Connection, exp: Experiment) -> None:
+    """Body of a worker process: build the task, then serve jobs until told to stop."""
+    # Ctrl-C and a batch system's SIGTERM reach the whole process group: the parent
+    # decides when to stop (after the current generation) and then stops its workers.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - the environment variables already did it
+        pass
+    else:
+        threadpool_limits(limits=1)
+    try:
+        task = exp.build_task()
+    except Exception as err:
+        conn.send(("broken", f"{type(err).__name__}: {err}", traceback.format_exc()))
+        return
+    conn.send(("ready",))
+    try:
+        while True:
+            try:
+                message = conn.recv()
+            except (EOFError, OSError):  # the parent is gone
+                return
+            kind = message[0]
+            if kind == "job":
+                _, key, genome, seed, episodes, collect = message
+                try:
+                    result = task.evaluate(genome, seed, episodes, collect)
+                except Exception as err:
+                    conn.send(("error", key, f"{type(err).__name__}: {err}",
+                               traceback.format_exc()))
+                else:
+                    conn.send(("done", key, result))
+            elif kind == "state":
+                task.set_state(message[1])
+            elif kind == "stop":
+                return
+    finally:
+        task.close()
+
+
+# ---------------------------------------------------------------------- parent side
+@contextlib.contextmanager
+def _environment(values: Mapping[str, str]) -> Iterator[None]:
+    """Temporarily set environment variables (a spawned child inherits them)."""
+    saved = {name: os.environ.get(name) for name in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for name, old in saved.items():
+            if old is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = old
+
+
+def _exit_reason(exitcode: int | None) -> str:
+    if exitcode is None:
+        return "pipe closed"
+    if exitcode < 0:
+        try:
+            return f"killed by {signal.Signals(-exitcode).name}"
+        except ValueError:
+            return f"killed by signal {-exitcode}"
+    return f"exit code {exitcode}"
+
+
+class _Worker:
+    """The parent's handle on one worker process."""
+
+    def __init__(self, number: int, process: Any, conn: mpc.Connection) -> None:
+        self.number = number
+        self.process = process
+        self.conn = conn
+        self.ready = False
+        self.state_version = -1
+        #: key -> row of the job being evaluated (at most one)
+        self.inflight: dict[tuple[int, int], int] = {}
+
+
+class ProcessEvaluator(Evaluator):
+    """``workers`` persistent local processes, each with its own task.
+
+    Workers start in the background; the first batch waits for them.  ``notify`` gets one
+    line per replaced worker.
+    """
+
+    def __init__(self, exp: Experiment, workers: int,
+                 notify: Callable[[str], None] | None = None,
+                 start_method: str = "spawn") -> None:
+        if workers < 1:
+            raise ValueError(f"need at least one worker, got {workers}")
+        self.exp = exp
+        self.notify = notify or (lambda _m: None)
+        self._ctx = multiprocessing.get_context(start_method)
+        self._state: dict[str, np.ndarray] = {}
+        self._state_version = 0
+        self._batch = 0
+        self._closed = False
+        self.replaced = 0
+        self._workers: list[_Worker] = []
+        for number in range(1, workers + 1):
+            self._workers.append(self._start(number))
+
+    @property
+    def size(self) -> int:
+        """Number of worker processes."""
+        return len(self._workers)
+
+    def worker_pids(self) -> list[int]:
+        """Process ids of the current workers (for tests and diagnostics)."""
+        return [int(w.process.pid) for w in self._workers]
+
+    def _start(self, number: int) -> _Worker:
+        parent_end, child_end = self._ctx.Pipe(duplex=True)
+        process = self._ctx.Process(target=_worker_main, args=(child_end, self.exp),
+                                    name=f"evorobotpy3-worker-{number}", daemon=True)
+        with _environment(SINGLE_THREAD_ENV):
+            try:
+                process.start()
+            except Exception as err:
+                parent_end.close()
+                child_end.close()
+                raise EvaluationError(f"cannot start worker {number}: "
+                                      f"{type(err).__name__}: {err}") from err
+        child_end.close()  # so the parent sees EOF when the worker dies
+        return _Worker(number, process, parent_end)
+
+    # ------------------------------------------------------------------ state
+    def set_task_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """Remember the state; workers get it before their next job, only if it changed."""
+        new = {k: np.array(v, copy=True) for k, v in state.items()}
+        same = (new.keys() == self._state.keys()
+                and all(np.array_equal(new[k], self._state[k]) for k in new))
+        if same and self._state_version > 0:
+            return
+        self._state = new
+        self._state_version += 1
+
+    # ------------------------------------------------------------------ the batch
+    def evaluate(self, genomes: np.ndarray, seeds: Sequence[int], episodes: int,
+                 collect: Sequence[bool] | None = None) -> list[EvalResult]:
+        if self._closed:
+            raise EvaluationError("the worker pool is closed")
+        n = len(genomes)
+        flags = collect if collect is not None else [False] * n
+        self._batch += 1
+        batch = self._batch
+        results: list[EvalResult | None] = [None] * n
+        pending: deque[int] = deque(range(n))
+        deaths: dict[int, int] = {}
+        remaining = n
+        while remaining:
+            for w in self._workers:
+                if w.ready and not w.inflight and pending:
+                    k = pending.popleft()
+                    if not self._send_job(w, (batch, k), genomes[k], int(seeds[k]), episodes,
+                                          bool(flags[k])):
+                        pending.appendleft(k)
+            waitables: dict[Any, _Worker] = {}
+            for w in self._workers:
+                if not w.conn.closed:
+                    waitables[w.conn] = w
+                waitables[w.process.sentinel] = w
+            for handle in mpc.wait(list(waitables)):
+                w = waitables[handle]
+                if w not in self._workers:  # replaced while handling an earlier handle
+                    continue
+                if handle is w.conn:
+                    remaining -= self._receive(w, batch, results, seeds)
+                else:
+                    # drain what it sent before dying, then replace it
+                    while not w.conn.closed and w.conn.poll():
+                        remaining -= self._receive(w, batch, results, seeds)
+                    if w in self._workers:
+                        self._replace(w, batch, pending, deaths, seeds)
+        return results  # type: ignore[return-value]
+
+    def _send_job(self, w: _Worker, key: tuple[int, int], genome: np.ndarray, seed: int,
+                  episodes: int, collect: bool) -> bool:
+        """Send one job (and the current state first if the worker lacks it)."""
+        try:
+            if self._state_version and w.state_version != self._state_version:
+                w.conn.send(("state", self._state))
+                w.state_version = self._state_version
+            w.conn.send(("job", key, np.ascontiguousarray(genome, dtype=np.float64), seed,
+                         episodes, collect))
+        except (BrokenPipeError, ConnectionResetError, EOFError, OSError):
+            return False  # the sentinel will report the death
+        w.inflight[key] = key[1]
+        return True
+
+    def _receive(self, w: _Worker, batch: int, results: list[EvalResult | None],
+                 seeds: Sequence[int]) -> int:
+        """Handle one message from ``w``; returns how many rows of this batch it finished."""
+        try:
+            message = w.conn.recv()
+        except (EOFError, OSError):
+            w.conn.close()
+            return 0
+        kind = message[0]
+        if kind == "ready":
+            w.ready = True
+            return 0
+        if kind == "broken":
+            self.close()
+            raise EvaluationError(f"worker {w.number} cannot build the task: {message[1]}",
+                                  message[2])
+        key = message[1]
+        w.inflight.pop(key, None)
+        if key[0] != batch:  # a late answer to an abandoned batch
+            return 0
+        if kind == "error":
+            k = key[1]
+            raise EvaluationError(f"worker {w.number} failed evaluating row {k} (job seed "
+                                  f"{int(seeds[k])}): {message[2]}", message[3])
+        if results[key[1]] is not None:  # pragma: no cover - each row is sent once at a time
+            return 0
+        results[key[1]] = message[2]
+        return 1
+
+    def _replace(self, w: _Worker, batch: int, pending: deque[int], deaths: dict[int, int],
+                 seeds: Sequence[int]) -> None:
+        """Replace a dead worker and put its job of this batch back in the queue."""
+        w.process.join(timeout=1.0)
+        reason = _exit_reason(w.process.exitcode)
+        w.conn.close()
+        lost = [k for (b, k) in w.inflight if b == batch]
+        for k in lost:
+            deaths[k] = deaths.get(k, 0) + 1
+            if deaths[k] >= MAX_DEATHS_PER_JOB:
+                self.close()
+                raise EvaluationError(f"row {k} (job seed {int(seeds[k])}) killed "
+                                      f"{deaths[k]} workers in a row (last {reason}); "
+                                      "giving up")
+            pending.appendleft(k)
+        if not w.ready and not lost:
+            starts = deaths.get(-1, 0) + 1
+            deaths[-1] = starts
+            if starts >= MAX_DEATHS_PER_JOB:
+                self.close()
+                raise EvaluationError(f"worker {w.number} died while starting ({reason}), "
+                                      f"{starts} times; giving up")
+        index = self._workers.index(w)
+        self._workers[index] = self._start(w.number)
+        self.replaced += 1
+        self.notify(f"worker {w.number} died ({reason}), replaced; {len(lost)} "
+                    f"candidate{'s' if len(lost) != 1 else ''} re-evaluated")
+
+    # ------------------------------------------------------------------ shutdown
+    def close(self) -> None:
+        """Ask every worker to stop; kill those that do not within a grace period."""
+        if self._closed:
+            return
+        self._closed = True
+        for w in self._workers:
+            with contextlib.suppress(OSError, ValueError):
+                w.conn.send(("stop",))
+        for w in self._workers:
+            w.process.join(timeout=_STOP_GRACE if not w.inflight else 0.2)
+            if w.process.is_alive():
+                w.process.kill()
+                w.process.join(timeout=_STOP_GRACE)
+            with contextlib.suppress(OSError):
+                w.conn.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort at interpreter exit
+        with contextlib.suppress(Exception):
+            self.close()
