@@ -151,7 +151,8 @@ def do_evolve(args: argparse.Namespace, exp) -> int:
     for label, variant in variants:
         target = folder / label if label else folder
         target.mkdir(parents=True, exist_ok=True)
-        runner.write_experiment_ini(variant, target)
+        if IS_ROOT:
+            runner.write_experiment_ini(variant, target)
         if label:
             print(f"=== {label} -> {target}", flush=True)
         for outcome in runner.evolve(variant, seeds, target, workers=args.workers,
