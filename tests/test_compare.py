@@ -284,3 +284,24 @@ def test_plotstat_and_plotave(tmp_path, capsys):
     assert code == 2 and err.count("\n") == 1 and "nowhere" in err
     code, _, err = call(PLOTSTAT, capsys, tmp_path)
     assert code == 2 and "no statS" in err
+
+
+def test_compare_reads_what_es_py_writes(tmp_path, capsys):
+    """A tiny real grid (2-d Rosenbrock, 2 variants × 2 seeds) read back by compare."""
+    ini = tmp_path / "tiny.ini"
+    ini.write_text("[EXP]\nenvironment = rosenbrock\nalgo = sNES\n\n[ALGO]\nmaxmsteps = 0.001\n"
+                   "\n[ENV]\nd = 3\n")
+    done = run_script(ROOT / "bin" / "es.py", "-f", ini, "--variants", "sNES,sNES_s", "-s", 1,
+                      "-n", 2, "-o", tmp_path / "rosenbrock", "-q")
+    assert done.returncode == 0, done.stderr
+    task = results.load_tasks([tmp_path / "rosenbrock"])[0]
+    assert [v.label for v in task.variants] == ["sNES", "sNES_s"]
+    run = task.variants[0].runs[0]
+    assert run.finished and run.nparams == 3 and run.stat().shape[1] == 6
+    assert results.choose_metric(task) is results.ROSENBROCK
+    assert results.ROSENBROCK.performance(run) == pytest.approx(run.extras["frosen"], rel=1e-5)
+    code, _, err = call(COMPARE, capsys, tmp_path / "rosenbrock", "-o", tmp_path / "out",
+                        "--no-figures")
+    assert code == 0, err
+    rows = list(csv.DictReader((tmp_path / "out" / "performance.csv").open()))
+    assert [(r["variant"], r["n"]) for r in rows] == [("sNES", "2"), ("sNES_s", "2")]
