@@ -166,9 +166,7 @@ def do_evolve(args: argparse.Namespace, exp) -> int:
                   f"{s.steps} steps, bestfit {s.bestfit:.4f} bestgfit {s.bestgfit:.4f}, "
                   f"{s.wall_time:.1f} s, files in {target}", flush=True)
             if outcome.status == "interrupted":
-                print(f"{PROG}: interrupted; continue with the same command plus --resume",
-                      file=sys.stderr)
-                return 130
+                return fail("interrupted; continue with the same command plus --resume", 130)
         if stop():
             return 130
     return 0
