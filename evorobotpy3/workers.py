@@ -24,6 +24,7 @@ same genome and job seed, so the same numbers.  A job that raises ends the batch
 from __future__ import annotations
 
 import contextlib
+import importlib
 import multiprocessing
 import multiprocessing.connection as mpc
 import os
@@ -56,8 +57,9 @@ _STOP_GRACE = 2.0
 
 
 # ---------------------------------------------------------------------- worker side
-def _worker_main(conn: mpc.Connection, exp: Experiment) -> None:
-    """Body of a worker process: build the task, then serve jobs until told to stop."""
+def _worker_main(conn: mpc.Connection, exp: Experiment, preload: Sequence[str]) -> None:
+    """Body of a worker process: import the task modules the parent had registered (they
+    may register Gymnasium ids too), build the task, then serve jobs until told to stop."""
     # Ctrl-C and a batch system's SIGTERM reach the whole process group: the parent
     # decides when to stop (after the current generation) and then stops its workers.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -69,6 +71,9 @@ def _worker_main(conn: mpc.Connection, exp: Experiment) -> None:
     else:
         threadpool_limits(limits=1)
     try:
+        for module in preload:
+            with contextlib.suppress(ImportError):
+                importlib.import_module(module)
         task = exp.build_task()
     except Exception as err:
         conn.send(("broken", f"{type(err).__name__}: {err}", traceback.format_exc()))
@@ -125,6 +130,19 @@ def _exit_reason(exitcode: int | None) -> str:
     return f"exit code {exitcode}"
 
 
+def _registration_modules() -> list[str]:
+    """Modules that registered the parent's tasks (a worker imports them first)."""
+    from .registry import get_task_spec, task_names
+
+    modules = set()
+    for name in task_names():
+        factory = get_task_spec(name).factory
+        module = getattr(getattr(factory, "func", factory), "__module__", None)
+        if module and module != "__main__":
+            modules.add(module)
+    return sorted(modules)
+
+
 class _Worker:
     """The parent's handle on one worker process."""
 
@@ -158,6 +176,7 @@ class ProcessEvaluator(Evaluator):
         self._batch = 0
         self._closed = False
         self.replaced = 0
+        self._preload = _registration_modules()
         self._workers: list[_Worker] = []
         for number in range(1, workers + 1):
             self._workers.append(self._start(number))
@@ -173,7 +192,7 @@ class ProcessEvaluator(Evaluator):
 
     def _start(self, number: int) -> _Worker:
         parent_end, child_end = self._ctx.Pipe(duplex=True)
-        process = self._ctx.Process(target=_worker_main, args=(child_end, self.exp),
+        process = self._ctx.Process(target=_worker_main, args=(child_end, self.exp, self._preload),
                                     name=f"evorobotpy3-worker-{number}", daemon=True)
         with _environment(SINGLE_THREAD_ENV):
             try:

@@ -159,35 +159,44 @@ def algorithm_variants() -> list[tuple[str, dict[str, Any]]]:
     return out
 
 
-def experiment_text(environment: str, algo_opts: dict[str, Any],
-                    env_opts: dict[str, Any]) -> str:
+def experiment_text(environment: str, algo_opts: dict[str, Any], env_opts: dict[str, Any],
+                    policy_opts: dict[str, Any] | None = None) -> str:
     """An .ini text; ``algo_opts`` holds ``algo`` plus [ALGO] values."""
     algo_opts = dict(algo_opts)
     lines = ["[EXP]", f"environment = {environment}", f"algo = {algo_opts.pop('algo')}",
              "[ALGO]"]
     lines += [f"{k} = {v}" for k, v in algo_opts.items()]
-    if env_opts:
-        lines.append("[ENV]")
-        lines += [f"{k} = {v}" for k, v in env_opts.items()]
+    for section, values in (("POLICY", policy_opts), ("ENV", env_opts)):
+        if values:
+            lines.append(f"[{section}]")
+            lines += [f"{k} = {v}" for k, v in values.items()]
     return "\n".join(lines) + "\n"
 
 
-#: The two cheap workloads of the identity tests: (environment, budget, [ENV] values).
-WORKLOADS = {
-    "rosenbrock": ("rosenbrock", 0.0003, {"d": 5}),
-    "noisy": (NAME, 0.005, {"d": 6}),
+#: Short Pendulum-v1 rollouts with observation normalisation and action noise.
+PENDULUM_POLICY = {"episodes": 1, "pepisodes": 2, "maxsteps": 30, "nhiddens": 5,
+                   "normalize": 1, "action_noise": 1, "action_noise_range": 0.01}
+
+#: The cheap workloads of the identity tests: (environment, budget, [ENV], [POLICY]).
+WORKLOADS: dict[str, tuple[str, float, dict[str, Any], dict[str, Any]]] = {
+    "rosenbrock": ("rosenbrock", 0.0003, {"d": 5}, {}),
+    "noisy": (NAME, 0.005, {"d": 6}, {}),
+    "pendulum": ("Pendulum-v1", 0.004, {}, PENDULUM_POLICY),
 }
+
+#: Variants run on the (slower) Gymnasium workload.
+PENDULUM_VARIANTS = ("OpenAI-ES_wd", "CMA-ES_swd", "xNES_s", "sNES")
 
 
 def write_experiment(folder: Path, workload: str, algo_opts: dict[str, Any],
                      **env_extra: Any) -> Path:
     """Write the .ini of ``workload`` with these [ALGO] values into ``folder``."""
-    environment, budget, env_opts = WORKLOADS[workload]
+    environment, budget, env_opts, policy_opts = WORKLOADS[workload]
     opts = {"maxmsteps": budget, **algo_opts}
     path = Path(folder) / f"{workload}-{algo_opts['algo']}.ini"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(experiment_text(environment, opts, {**env_opts, **env_extra}),
-                    encoding="utf-8")
+    path.write_text(experiment_text(environment, opts, {**env_opts, **env_extra},
+                                    policy_opts), encoding="utf-8")
     return path
 
 

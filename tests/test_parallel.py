@@ -13,7 +13,7 @@ import numpy as np
 import paralleltasks as pt
 import pytest
 
-from evorobotpy3 import runner, seeds
+from evorobotpy3 import runfiles, runner, seeds
 from evorobotpy3.config import load_experiment
 from evorobotpy3.evaluation import EvaluationError, SerialEvaluator, create_evaluator
 from evorobotpy3.workers import ProcessEvaluator
@@ -42,7 +42,7 @@ def pools(tmp_path_factory):
     """
     folder = tmp_path_factory.mktemp("pool-ini")
     made, notices = {}, {}
-    for workload in pt.WORKLOADS:
+    for workload in ("rosenbrock", "noisy"):
         for n in (2, 3):
             extra = {}
             if workload == "noisy":
@@ -62,7 +62,7 @@ def pools(tmp_path_factory):
             pool.close()
 
 
-@pytest.mark.parametrize("workload", list(pt.WORKLOADS))
+@pytest.mark.parametrize("workload", ["rosenbrock", "noisy"])
 @pytest.mark.parametrize("label,algo_opts", VARIANTS, ids=[v[0] for v in VARIANTS])
 def test_run_files_identical_for_any_worker_count(pools, tmp_path, workload, label,
                                                   algo_opts):
@@ -71,6 +71,33 @@ def test_run_files_identical_for_any_worker_count(pools, tmp_path, workload, lab
     assert set(serial) == {p.format(seed=1) for p in pt.RUN_FILES}
     for n in (2, 3):
         assert _run(exp, tmp_path / f"w{n}", pools[workload, n]) == serial, f"-w {n}"
+
+
+@pytest.fixture(scope="module")
+def pendulum_pools(tmp_path_factory):
+    """Pools of 2 and 3 workers on Pendulum-v1 (Gymnasium, normalised observations)."""
+    pytest.importorskip("gymnasium")
+    folder = tmp_path_factory.mktemp("pendulum-ini")
+    exp = load_experiment(str(pt.write_experiment(folder, "pendulum", {"algo": "CMA-ES"})))
+    made = {n: ProcessEvaluator(exp, n) for n in (2, 3)}
+    yield made
+    for pool in made.values():
+        pool.close()
+
+
+PENDULUM = [v for v in VARIANTS if v[0] in pt.PENDULUM_VARIANTS]
+
+
+@pytest.mark.parametrize("label,algo_opts", PENDULUM, ids=[v[0] for v in PENDULUM])
+def test_gymnasium_task_with_normaliser_identical(pendulum_pools, tmp_path, label,
+                                                  algo_opts):
+    exp = load_experiment(str(pt.write_experiment(tmp_path, "pendulum", algo_opts)))
+    serial = _run(exp, tmp_path / "serial")
+    # the normaliser changed during the run, so the workers must have received it
+    state = runfiles.load_checkpoint(tmp_path / "serial" / "checkpointS1.npz")
+    assert float(state["task.norm_count"][0]) >= 30  # at least one 30-step episode collected
+    for n in (2, 3):
+        assert _run(exp, tmp_path / f"w{n}", pendulum_pools[n]) == serial, f"-w {n}"
 
 
 def test_create_evaluator_picks_by_worker_count(pools, tmp_path):

@@ -1,0 +1,200 @@
+"""MPI ranks (``mpiexec -n K python bin/es.py ...``): byte-identical run files for every
+algorithm and K, a failing job reported identically on every rank, rank 0 alone printing,
+and a SIGTERM that stops every rank after the same generation (no deadlock).
+
+The tests launch ``mpiexec`` as subprocesses (robust: a crash cannot take pytest down),
+so they run under plain ``pytest tests/test_mpi.py``; they skip when mpi4py or mpiexec is
+missing.  Run as a script under mpiexec, this file is the driver of the identity runs::
+
+    mpiexec -n 2 python tests/test_mpi.py OUT_FOLDER
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(ROOT), str(Path(__file__).resolve().parent)]
+
+import paralleltasks as pt  # noqa: E402
+
+import environments  # noqa: E402,F401  (registers the tasks)
+from evorobotpy3 import runner, seeds  # noqa: E402
+from evorobotpy3.config import load_experiment  # noqa: E402
+from evorobotpy3.evaluation import EvaluationError  # noqa: E402
+
+#: (workload, label, [ALGO] values) of every identity run.
+CASES = [(w, label, opts) for w in ("rosenbrock", "noisy")
+         for label, opts in pt.algorithm_variants()]
+CASES += [("pendulum", label, opts) for label, opts in pt.algorithm_variants()
+          if label in pt.PENDULUM_VARIANTS]
+FAULT_ALGO = {"algo": "CMA-ES", "symmetric": 1}
+
+
+def _mpiexec() -> str | None:
+    beside = Path(sys.executable).parent / "mpiexec"
+    return str(beside) if beside.exists() else shutil.which("mpiexec")
+
+
+MPIEXEC = _mpiexec()
+needs_mpi = pytest.mark.skipif(
+    MPIEXEC is None or importlib.util.find_spec("mpi4py") is None,
+    reason="needs mpi4py and mpiexec (pip install mpich mpi4py)")
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ)
+    env.update({"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+                "PYTHONPATH": os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])})
+    return env
+
+
+def _launch(ranks: int, *args: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([MPIEXEC, "-n", str(ranks), sys.executable, *args],
+                          capture_output=True, text=True, timeout=timeout, env=_env())
+
+
+# ---------------------------------------------------------------------- the driver
+def drive(out: Path) -> None:
+    """Every identity case into ``out/<workload>/<label>``, then a planted failure."""
+    from evorobotpy3.mpi import world_comm
+
+    comm = world_comm()
+    rank = comm.Get_rank() if comm is not None else 0
+    ini_dir = out / f"ini-rank{rank}"  # each rank writes its own input files
+    for workload, label, opts in CASES:
+        exp = load_experiment(str(pt.write_experiment(ini_dir / workload, workload, opts)))
+        for outcome in runner.evolve(exp, [1], out / workload / label):
+            assert outcome.status == "finished"
+    faulty = load_experiment(str(pt.write_experiment(
+        ini_dir / "faulty", "noisy", FAULT_ALGO, fault="raise",
+        fault_seed=seeds.candidate_seed(1, 2, 1), marker=ini_dir / "marker")))
+    try:
+        list(runner.evolve(faulty, [1], out / "faulty"))
+        message = "no error"
+    except EvaluationError as err:
+        message = str(err)
+    (out / f"error-rank{rank}.txt").write_text(message, encoding="utf-8")
+
+
+@pytest.fixture(scope="module")
+def mpi_runs(tmp_path_factory):
+    """The driver's folders for K = 2 and K = 3 ranks."""
+    folders = {}
+    for ranks in (2, 3):
+        out = tmp_path_factory.mktemp(f"mpi{ranks}")
+        done = _launch(ranks, __file__, str(out))
+        assert done.returncode == 0, done.stdout + done.stderr
+        folders[ranks] = out
+    return folders
+
+
+# ---------------------------------------------------------------------- tests
+def test_static_rows_cover_any_batch_exactly_once():
+    from evorobotpy3.mpi import MPIEvaluator
+
+    class FakeComm:
+        def __init__(self, rank: int, size: int) -> None:
+            self.rank, self.size = rank, size
+
+        def Get_rank(self) -> int:  # noqa: N802  (mpi4py's spelling)
+            return self.rank
+
+        def Get_size(self) -> int:  # noqa: N802
+            return self.size
+
+    for size in (1, 2, 3, 5, 64):
+        evaluators = [MPIEvaluator(None, FakeComm(r, size)) for r in range(size)]
+        assert [e.is_root for e in evaluators] == [True] + [False] * (size - 1)
+        for n in (0, 1, 2, 7, 26, 52, 53):
+            rows = sorted(k for e in evaluators for k in e.rows_of(n))
+            assert rows == list(range(n))
+
+
+def test_not_under_mpi_without_a_launcher(monkeypatch):
+    from evorobotpy3 import mpi
+
+    for name in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS", "PMIX_SIZE",
+                 "PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):
+        monkeypatch.delenv(name, raising=False)
+    assert mpi.launched_size() == 1
+    monkeypatch.setenv("OMPI_COMM_WORLD_SIZE", "4")
+    assert mpi.launched_size() == 4
+
+
+@pytest.mark.mpi
+@needs_mpi
+@pytest.mark.parametrize("workload,label,algo_opts", CASES,
+                         ids=[f"{w}-{label}" for w, label, _ in CASES])
+def test_run_files_identical_on_any_number_of_ranks(mpi_runs, tmp_path, workload, label,
+                                                    algo_opts):
+    exp = load_experiment(str(pt.write_experiment(tmp_path, workload, algo_opts)))
+    list(runner.evolve(exp, [1], tmp_path / "serial"))
+    serial = pt.run_file_bytes(tmp_path / "serial")
+    assert len(serial) == len(pt.RUN_FILES)
+    for ranks, out in mpi_runs.items():
+        assert pt.run_file_bytes(out / workload / label) == serial, f"mpiexec -n {ranks}"
+
+
+@pytest.mark.mpi
+@needs_mpi
+def test_failing_job_raises_the_same_error_on_every_rank(mpi_runs):
+    for ranks, out in mpi_runs.items():
+        messages = {(out / f"error-rank{r}.txt").read_text() for r in range(ranks)}
+        assert len(messages) == 1, messages
+        message = messages.pop()
+        assert message.startswith("MPI rank ") and "ValueError: planted failure" in message
+
+
+def _ini(tmp_path: Path, budget: float) -> Path:
+    path = tmp_path / "long.ini"
+    path.write_text(pt.experiment_text("rosenbrock", {"algo": "CMA-ES", "maxmsteps": budget,
+                                                      "saveeach": 0.002}, {"d": 5}))
+    return path
+
+
+@pytest.mark.mpi
+@needs_mpi
+def test_cli_prints_once_and_sigterm_stops_every_rank(tmp_path):
+    ini = _ini(tmp_path, 0.004)
+    serial = tmp_path / "serial"
+    done = subprocess.run([sys.executable, str(ROOT / "bin" / "es.py"), "-f", str(ini), "-o",
+                           str(serial), "-q"], capture_output=True, text=True, env=_env(),
+                          timeout=300)
+    assert done.returncode == 0, done.stderr
+    out = tmp_path / "mpi"
+    command = [MPIEXEC, "-n", "2", sys.executable, str(ROOT / "bin" / "es.py"), "-f",
+               str(ini), "-o", str(out), "-q"]
+    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, env=_env())
+    deadline = time.monotonic() + 120
+    while not (out / "statS1.npy").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=120)  # a deadlock would time out here
+    if proc.returncode == 0:  # the run ended before the signal landed: nothing to resume
+        pytest.skip("the run finished before SIGTERM arrived")
+    assert proc.returncode == 130, stderr
+    assert stdout.count("Seed 1: interrupted") == 1, stdout  # rank 0 only
+    assert stderr.count("stopping after this generation") == 1, stderr
+    assert stderr.count("interrupted; continue") == 1, stderr
+    resumed = subprocess.run(command + ["--resume"], capture_output=True, text=True,
+                             env=_env(), timeout=300)
+    assert resumed.returncode == 0, resumed.stderr
+    assert resumed.stdout.count("Seed 1: resuming at generation") == 1, resumed.stdout
+    assert resumed.stdout.count("Seed 1: finished") == 1, resumed.stdout
+    assert resumed.stderr == ""
+    assert pt.run_file_bytes(out) == pt.run_file_bytes(serial)
+
+
+if __name__ == "__main__":
+    drive(Path(sys.argv[1]))
