@@ -224,22 +224,36 @@ def _spearman_table(tasks: Sequence[Task], metrics: dict[str, Metric],
 
 
 def _pair_rows(task: Task, measure: Callable[[Run], float | None], options: Options,
-               pairs: Sequence[tuple[str, str]]) -> list[PairRow]:
+               used: stats.GroupTest) -> list[PairRow]:
+    """Every pair of variants of ``task`` (in label order) compared by both tests;
+    ``used`` is the test behind the table marks of this column."""
     groups = {variant.label: _values(variant, measure) for variant in task.variants}
     groups = {label: values for label, values in groups.items() if values}
-    used = _test_for(options, groups)
-    dunn_test = (stats.compare_groups(groups, "kruskal-dunn", options.correction)
-                 if len(groups) > 2 else None)
+    dunn_test = None
+    if len(groups) > 2:
+        dunn_test = (used if used.method == "kruskal-dunn"
+                     else stats.compare_groups(groups, "kruskal-dunn", options.correction))
+    labels = sorted(groups)
     rows = []
-    for a, b in pairs:
-        if a not in groups or b not in groups:
-            continue
-        mw_p = stats.mann_whitney(groups[a], groups[b])[1]
-        dunn_p = dunn_test.p(a, b) if dunn_test else math.nan
-        rows.append(PairRow(task.name, a, b, len(groups[a]), len(groups[b]),
-                            stats.summarize(groups[a]).mean, stats.summarize(groups[b]).mean,
-                            mw_p, dunn_p, used.method, used.differ(a, b, options.alpha)))
+    for i, a in enumerate(labels):
+        for b in labels[i + 1:]:
+            mw_p = stats.mann_whitney(groups[a], groups[b])[1]
+            dunn_p = dunn_test.p(a, b) if dunn_test else math.nan
+            rows.append(PairRow(task.name, a, b, len(groups[a]), len(groups[b]),
+                                stats.summarize(groups[a]).mean,
+                                stats.summarize(groups[b]).mean, mw_p, dunn_p, used.method,
+                                used.differ(a, b, options.alpha)))
     return rows
+
+
+def _against_base(row: PairRow) -> PairRow | None:
+    """The row oriented as (variant, its base ES), or None if neither is the other's base."""
+    if base_of(row.a) == row.b and row.a != row.b:
+        return row
+    if base_of(row.b) == row.a and row.a != row.b:
+        return PairRow(row.task, row.b, row.a, row.n_b, row.n_a, row.mean_b, row.mean_a,
+                       row.mannwhitney_p, row.dunn_p, row.used, row.significant)
+    return None
 
 
 def _notes(tasks: Sequence[Task]) -> list[str]:
@@ -286,14 +300,13 @@ def analyse(tasks: Sequence[Task], options: Options | None = None) -> Analysis:
 
     pairs_vs_base: list[PairRow] = []
     pairs_all: list[PairRow] = []
+    performance_tests = {task: test for task, key, test in tests if key == "performance"}
     for task in tasks:
-        labels = [variant.label for variant in task.variants]
-        measure = _performance(metrics[task.name])
-        vs_base = [(label, base_of(label)) for label in labels
-                   if base_of(label) != label and base_of(label) in labels]
-        every = [(a, b) for i, a in enumerate(labels) for b in labels[i + 1:]]
-        pairs_vs_base += _pair_rows(task, measure, options, vs_base)
-        pairs_all += _pair_rows(task, measure, options, every)
+        rows = _pair_rows(task, _performance(metrics[task.name]), options,
+                          performance_tests[task.name])
+        pairs_all += rows
+        pairs_vs_base += sorted((r for r in map(_against_base, rows) if r is not None),
+                                key=lambda r: (r.a, r.b))
     return Analysis([performance, param_size, runtime, spearman], tests, pairs_vs_base,
                     pairs_all, metrics, _notes(tasks))
 

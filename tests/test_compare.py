@@ -77,6 +77,11 @@ def hopper(tmp_path_factory) -> Path:
     return make_task(tmp_path_factory.mktemp("res") / "hopper", SPEC)
 
 
+@pytest.fixture(scope="module")
+def hopper_analysis(hopper) -> tables.Analysis:
+    return tables.analyse(results.load_tasks([hopper]))
+
+
 def run_script(script: Path, *args, cwd: Path | None = None) -> subprocess.CompletedProcess:
     """Run a bin/ script in a fresh interpreter (slow: use for cross-process checks only)."""
     return subprocess.run([sys.executable, str(script), *map(str, args)], capture_output=True,
@@ -117,8 +122,8 @@ def test_fit_line_parsing(tmp_path):
     assert values["bestgfit"] == -0.25 and values["frosen"] == 0.25 and values["gen"] == 30
 
 
-def test_performance_table_marks_best_significance_and_counts(hopper):
-    analysis = tables.analyse(results.load_tasks([hopper]))
+def test_performance_table_marks_best_significance_and_counts(hopper, hopper_analysis):
+    analysis = hopper_analysis
     performance = analysis.tables[0]
     cells = {row: performance.cells[(row, "hopper")] for row in performance.rows}
     assert cells["CMA-ES_s"].bold and not any(c.bold for r, c in cells.items() if r != "CMA-ES_s")
@@ -165,8 +170,8 @@ def test_rosenbrock_uses_frosen_lower_is_better(tmp_path):
     assert cells[("HC", "rosenbrock")].value == pytest.approx(0.24 * 1.1)
 
 
-def test_spearman_table_matches_scipy(hopper):
-    analysis = tables.analyse(results.load_tasks([hopper]))
+def test_spearman_table_matches_scipy(hopper, hopper_analysis):
+    analysis = hopper_analysis
     spearman = analysis.tables[3]
     assert spearman.rows == ["CMA-ES", "sNES", "Overall"]
     task = results.load_tasks([hopper])[0]
@@ -186,37 +191,53 @@ def test_unfinished_runs_are_skipped_with_a_note(tmp_path):
     assert any("sNES: skipped unfinished run(s), seed 9" in note for note in analysis.notes)
 
 
-def test_csv_holds_raw_numbers(hopper):
-    analysis = tables.analyse(results.load_tasks([hopper]))
+def test_csv_holds_raw_numbers(hopper, hopper_analysis):
+    analysis = hopper_analysis
     lines = list(csv.DictReader(io.StringIO(tables.to_csv(analysis.tables[0]))))
     assert [line["variant"] for line in lines] == sorted(SPEC)
     cell = analysis.tables[0].cells[("CMA-ES", "hopper")]
     assert float(lines[0]["mean"]) == cell.value and lines[0]["n"] == "8"
 
 
-def test_compare_cli_writes_everything_and_is_byte_identical(hopper, tmp_path, capsys):
+def test_compare_cli_writes_everything_and_tables_are_byte_identical(hopper, tmp_path, capsys):
     rosen = tmp_path / "rosenbrock"
     for label, frosen in (("HC", 0.24), ("sNES", 3.0), ("sNES_s", 1.0)):
         for seed in (1, 2, 3, 4):
             value = frosen * (1 + 0.05 * seed)
             write_run(rosen / label, seed, label, -value, 1.0, extras={"frosen": value})
-    outputs = [tmp_path / "a", tmp_path / "b"]
-    code, out, err = call(COMPARE, capsys, hopper, rosen, "-o", outputs[0], "--latex")
+    first, second = tmp_path / "a", tmp_path / "b"
+    code, out, err = call(COMPARE, capsys, hopper, rosen, "-o", first, "--latex", "--no-figures")
     assert code == 0, err
     assert "2 task(s), 7 variant(s), 44 finished run(s)" in out
-    done = run_script(COMPARE, hopper, rosen, "-o", outputs[1], "--latex")  # another process
+    names = sorted(p.name for p in first.iterdir())
+    tables_written = ["tables.md", "tables.tex", "performance.csv", "param_size.csv",
+                      "runtime.csv", "spearman.csv", "pairwise_vs_base.csv", "pairwise_all.csv"]
+    assert set(tables_written) <= set(names)
+    # Another interpreter (another hash seed), arguments in another order: same bytes.
+    done = run_script(COMPARE, rosen, hopper, "-o", second, "--latex", "--no-figures")
     assert done.returncode == 0, done.stderr
-    names = sorted(p.name for p in outputs[0].iterdir())
-    for stem in ("convergence", "violins", "scatter"):
-        for task in ("hopper", "rosenbrock"):
-            assert f"{stem}_{task}.png" in names and f"{stem}_{task}.pdf" in names
-    for expected in ("tables.md", "tables.tex", "performance.csv", "param_size.csv",
-                     "runtime.csv", "spearman.csv", "pairwise_vs_base.csv", "pairwise_all.csv"):
-        assert expected in names
-    for name in names:
-        assert (outputs[0] / name).read_bytes() == (outputs[1] / name).read_bytes(), name
-    header = (outputs[0] / "tables.md").read_text().splitlines()
+    for name in tables_written:
+        assert (first / name).read_bytes() == (second / name).read_bytes(), name
+    header = (first / "tables.md").read_text().splitlines()
     assert "| variant | hopper | rosenbrock |" in header
+
+
+def test_figures_are_byte_identical_and_undated(tmp_path, capsys):
+    task = tmp_path / "rosenbrock"  # log axes; one run at the exact optimum (F_rosen = 0)
+    for label, frosen in (("CMA-ES", 0.0), ("sNES", 3.0)):
+        for seed in (1, 2, 3):
+            value = frosen * seed + (1e-9 * seed if label == "CMA-ES" and seed > 1 else 0.0)
+            write_run(task / label, seed, label, -value, 1.0, extras={"frosen": value})
+    for name in ("a", "b"):
+        code, _, err = call(COMPARE, capsys, task, "-o", tmp_path / name)
+        assert code == 0, err
+    figures = sorted(p.name for p in (tmp_path / "a").iterdir() if p.suffix in (".png", ".pdf"))
+    assert figures == sorted(f"{stem}_rosenbrock.{ext}" for stem in
+                             ("convergence", "violins", "scatter") for ext in ("png", "pdf"))
+    for name in figures:
+        data = (tmp_path / "a" / name).read_bytes()
+        assert data == (tmp_path / "b" / name).read_bytes(), name
+        assert b"CreationDate" not in data and b"Software" not in data
 
 
 @pytest.mark.parametrize("make_bad", ["missing", "empty"])
