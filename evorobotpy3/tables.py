@@ -269,6 +269,11 @@ def _notes(tasks: Sequence[Task]) -> list[str]:
                 seeds = ", ".join(str(seed) for seed in missing)
                 notes.append(f"{task.name}/{variant.label}: no bestgS file for seed {seeds} "
                              "(left out of |w| and ρ)")
+            unscored = [run.seed for run in variant.runs if not math.isfinite(run.bestgfit)]
+            if unscored:
+                seeds = ", ".join(str(seed) for seed in unscored)
+                notes.append(f"{task.name}/{variant.label}: bestgfit not finite for seed "
+                             f"{seeds} (never post-evaluated?), left out of the tables")
             if not variant.runs:
                 notes.append(f"{task.name}/{variant.label}: no finished run")
     return notes

@@ -30,8 +30,9 @@ def write_run(folder: Path, seed: int, variant: str, final: float, weight_scale:
     rng = np.random.default_rng(seed)
     steps = np.linspace(budget / generations, budget, generations)
     progress = 1.0 - np.exp(-5.0 * steps / budget)
-    bestgfit = final * progress / progress[-1]
-    bestfit = bestgfit + 0.1 * abs(final)
+    with np.errstate(invalid="ignore"):  # final = -inf: a run never post-evaluated
+        bestgfit = final * progress / progress[-1]
+        bestfit = bestgfit + 0.1 * abs(final)
     rows = np.column_stack([steps, bestfit, bestgfit, bestfit - 1.0, bestfit - 2.0,
                             np.full(generations, weight_scale)])
     np.save(folder / f"statS{seed}.npy", rows.ravel())
@@ -326,3 +327,13 @@ def test_compare_reads_what_es_py_writes(tmp_path, capsys):
     assert code == 0, err
     rows = list(csv.DictReader((tmp_path / "out" / "performance.csv").open()))
     assert [(r["variant"], r["n"]) for r in rows] == [("sNES", "2"), ("sNES_s", "2")]
+
+
+def test_runs_never_post_evaluated_are_left_out_with_a_note(tmp_path):
+    task = make_task(tmp_path / "t", {"sNES": (1.0, 1.0, 1.0), "sNES_s": (2.0, 1.0, 1.0)},
+                     seeds=(1, 2, 3))
+    write_run(task / "sNES_s", 4, "sNES_s", -np.inf, 1.0)
+    analysis = tables.analyse(results.load_tasks([task]))
+    assert analysis.tables[0].cells[("sNES_s", "t")].n == 3
+    assert analysis.tables[2].cells[("sNES_s", "t")].n == 4  # its runtime still counts
+    assert any("not finite for seed 4" in note for note in analysis.notes)
