@@ -458,8 +458,10 @@ class Network:
             if st.lstm:
                 plan.extend(self._lstm_ops(net))
             for cols, neurons, code in st.acts:
-                dst = act[:, neurons]
-                plan.extend(_activation_ops(code, net if net is dst else net[:, cols], dst))
+                if net.base is act:        # computed in place: net is the activation view
+                    plan.extend(_activation_ops(code, net, net))
+                else:
+                    plan.extend(_activation_ops(code, net[:, cols], act[:, neurons]))
         self._plan = plan
 
     def _lstm_ops(self, z: np.ndarray) -> list[_Op]:
@@ -496,6 +498,10 @@ class Network:
         if self.nbins > 1:
             return self._emit_bins()
         if self.action_noise:
+            pos = self._noise_pos              # inlined _next_noise (the common path)
+            if pos < NOISE_CHUNK:
+                self._noise_pos = pos + 1
+                return np.add(self._outputs, self._noise_scaled[pos], self._actions)
             return np.add(self._outputs, self._next_noise(), self._actions)
         np.copyto(self._actions, self._outputs)
         return self._actions

@@ -14,6 +14,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
@@ -107,6 +108,15 @@ class Task(ABC):
     def describe(self) -> list[str]:
         """Lines for ``--info`` (network layout, spaces, ...)."""
         return []
+
+    def write_video(self, genome: np.ndarray, seed: int, path: Path) -> EvalResult:
+        """Record one episode of ``genome`` (run seed ``seed``) to a video file ``path``."""
+        raise NotImplementedError(f"{type(self).__name__} cannot record videos "
+                                  "(it has no rendering)")
+
+    def show(self, genome: np.ndarray, seed: int) -> EvalResult:
+        """Run one episode of ``genome`` (run seed ``seed``) in a GUI window."""
+        raise NotImplementedError(f"{type(self).__name__} has no graphical display")
 
     def fit_extras(self, bestfit: float, bestgfit: float) -> str:
         """Extra text for the ``S<seed>.fit`` line (e.g. the Rosenbrock value)."""

@@ -1,0 +1,410 @@
+"""A network bound to a Gymnasium environment: seeded, reproducible rollouts for evolution.
+
+* :data:`POLICY_OPTIONS` — the ``[POLICY]`` schema (declared once, here);
+  :func:`validate_policy` rejects impossible combinations as :class:`ConfigError`.
+* :class:`PolicyTask` — the :class:`~evorobotpy3.task.Task` of any Gymnasium environment
+  with a Box observation space and a Box or Discrete action space.
+* :func:`register` — makes every id Gymnasium knows usable as ``environment = …``: the name
+  itself (``CartPole-v1``) or, failing that, ``evorobotpy3/<name>`` (the framework's own
+  environments, e.g. ``HalfCheetahBulletEnv-v5``).
+
+**Rollout** of ``evaluate(genome, seed, episodes, collect)``: episode ``e`` uses
+``s_e = seeds.episode_seed(seed, e)`` for ``env.reset(seed=s_e)`` and
+``default_rng([s_e, 1])`` for the action noise (a stream distinct from the env's own,
+which Gymnasium derives from ``s_e`` alone).  The network state is reset, then at most
+``maxsteps`` steps are run (fewer on ``terminated`` or ``truncated``); the episode fitness
+is the sum of the rewards and the job fitness the mean over episodes.  Actions: Box spaces
+get the outputs clipped to the space bounds (cast to its dtype); Discrete spaces the
+arg-max of the outputs (plus ``start``).  A non-finite observation or reward ends the job
+(an observation whose sum overflows float64 counts as non-finite): its fitness is
+:data:`INVALID_FITNESS` and ``EvalResult.invalid`` counts the episode.
+With ``collect=True`` the result carries the statistics ``[sum, sumsq, count]`` of the raw
+observations given to the network; the normaliser itself only changes through
+:meth:`PolicyTask.update_normalization` (the loop merges the statistics in a fixed order).
+
+**Several robots**: with ``nrobots > 1`` the environment's observation space must have shape
+``(nrobots, ninputs)`` and its action space ``(nrobots, nactions)``; one network (shared or
+heterogeneous parameters) controls all robots.  Otherwise observations are flattened.
+
+**[ENV] of a Gymnasium id**: every key is passed to ``gymnasium.make`` as a keyword argument;
+the value text is read as an int, else a float, else ``true``/``false`` (any case) as a bool,
+``none`` as None, else kept as a string.  Example: ``[ENV]`` ``g = 9.81`` for Pendulum-v1.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from . import seeds
+from .net import ARCHITECTURES, Network, _clip
+from .normalizer import Normalizer, ObservationStats
+from .options import ConfigError, Option
+from .registry import TaskSpec, register_resolver
+from .task import EvalResult, Task
+
+__all__ = ["INVALID_FITNESS", "POLICY_OPTIONS", "PolicyTask", "parse_env_value", "register",
+           "resolve_gymnasium_id", "validate_policy"]
+
+#: Fitness of a job in which an observation or a reward was not finite.
+INVALID_FITNESS = -1e10
+#: Namespace of the framework's own Gymnasium environments (locomotion, swarm).
+NAMESPACE = "evorobotpy3"
+#: Word mixed into the episode seed for the action-noise generator.
+_NOISE_STREAM = 1
+
+_BIN = (0, 1)
+POLICY_OPTIONS: tuple[Option, ...] = (
+    Option("nrobots", int, 1, "number of robots controlled by copies of the network",
+           low=1, high=100000),
+    Option("heterogeneous", int, 0, "1 = one parameter block per robot (ignored for 1 robot)",
+           choices=_BIN),
+    Option("episodes", int, 1, "evaluation episodes per candidate", low=1),
+    Option("pepisodes", int, 1, "post-evaluation episodes of the generation's best "
+           "(0 = none)", low=0),
+    Option("maxsteps", int, 1000, "maximum steps per episode", low=1),
+    Option("nhiddens", int, 50, "hidden units per layer (0 = perceptron)", low=0, high=100000),
+    Option("nlayers", int, 1, "hidden layers (feed-forward only)", low=1, high=100),
+    Option("bias", int, 0, "1 = hidden and output neurons have biases", choices=_BIN),
+    Option("out_type", int, 2, "output activation: 1 logistic, 2 tanh, 3 linear, 4 binary",
+           choices=(1, 2, 3, 4)),
+    Option("architecture", int, 0, "0 feed-forward, 1 recurrent, 2 fully recurrent, 3 LSTM",
+           choices=(0, 1, 2, 3)),
+    Option("afunction", int, 2, "hidden activation: 1 logistic, 2 tanh, 3 linear, 4 binary",
+           choices=(1, 2, 3, 4)),
+    Option("winit", int, 0, "weight initialisation: 0 Xavier, 1 normc, 2 uniform",
+           choices=(0, 1, 2)),
+    Option("wrange", float, 1.0, "half-range of the uniform initialisation (winit = 2)",
+           low=0.0, low_open=True),
+    Option("action_noise", int, 0, "action noise: 0 none, 1 Gaussian fixed std, "
+           "2 Gaussian evolved log-std", choices=(0, 1, 2)),
+    Option("action_noise_range", float, 0.01, "std of the action noise for action_noise = 1",
+           low=0.0),
+    Option("normalize", int, 0, "1 = running observation normalisation (data from "
+           "post-evaluation)", choices=_BIN),
+    Option("clip", int, 0, "1 = clip the (normalised) inputs to [-5, 5]", choices=_BIN),
+    Option("nbins", int, 1, "outputs per actuator (1 = none, else arg-max over bins)",
+           low=1, high=20),
+)
+_DEFAULTS = {o.name: o.default for o in POLICY_OPTIONS}
+
+
+def _policy_error(message: str, option: str) -> ConfigError:
+    return ConfigError(message, section="POLICY", option=option)
+
+
+def validate_policy(opts: Mapping[str, Any]) -> dict[str, Any]:
+    """Check option values and their combinations; return them completed with defaults.
+
+    Raises ConfigError (section POLICY) for out-of-range values and impossible
+    combinations.
+    """
+    known = {o.name: o for o in POLICY_OPTIONS}
+    full = dict(_DEFAULTS)
+    for key, value in opts.items():
+        if key not in known:
+            raise _policy_error(f"unknown option '{key}'", key)
+        full[key] = value
+    for name, option in known.items():
+        try:
+            option.validate(full[name])
+        except ConfigError as err:
+            raise err.located(section="POLICY") from None
+    arch = full["architecture"]
+    if full["nlayers"] > 1 and arch != 0:
+        raise _policy_error(f"nlayers = {full['nlayers']} needs architecture = 0 "
+                            f"(a {ARCHITECTURES[arch]} network has one hidden layer)", "nlayers")
+    if full["nhiddens"] == 0 and arch in (1, 3):
+        raise _policy_error(f"architecture = {arch} ({ARCHITECTURES[arch]}) needs nhiddens > 0",
+                            "nhiddens")
+    if full["nhiddens"] == 0 and full["nlayers"] > 1:
+        raise _policy_error("nlayers > 1 needs nhiddens > 0", "nlayers")
+    if full["nbins"] > 1 and full["action_noise"] == 2:
+        raise _policy_error("action_noise = 2 (evolved std) cannot be combined with nbins > 1",
+                            "action_noise")
+    if full["normalize"] == 1 and full["pepisodes"] == 0:
+        raise _policy_error("normalize = 1 needs pepisodes > 0 (statistics are collected in "
+                            "post-evaluation episodes)", "normalize")
+    return full
+
+
+def parse_env_value(value: Any) -> Any:
+    """Type an [ENV] value for ``gymnasium.make``: int, float, bool, None or string."""
+    if not isinstance(value, str):
+        return value
+    text = value.strip()
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
+    lowered = text.lower()
+    if lowered in ("true", "false"):
+        return lowered == "true"
+    if lowered == "none":
+        return None
+    return text
+
+
+def _make_env(env_id: str, env_kwargs: Mapping[str, Any], render_mode: str | None = None):
+    import gymnasium
+
+    kwargs = dict(env_kwargs)
+    if render_mode is not None:
+        kwargs["render_mode"] = render_mode
+    try:
+        return gymnasium.make(env_id, **kwargs)
+    except TypeError as err:
+        raise ConfigError(f"{env_id} does not accept these options: {err}",
+                          section="ENV") from None
+
+
+class PolicyTask(Task):
+    """An evorobotpy network evaluated on a Gymnasium environment (see the module doc)."""
+
+    policy_options: ClassVar[tuple[Option, ...]] = POLICY_OPTIONS
+
+    def __init__(self, env_id: str, env_opts: Mapping[str, Any],
+                 policy_opts: Mapping[str, Any]) -> None:
+        import gymnasium
+
+        self.env_id = env_id
+        self.opts = validate_policy(policy_opts)
+        self.env_kwargs = {k: parse_env_value(v) for k, v in env_opts.items()}
+        self.env = _make_env(env_id, self.env_kwargs)
+        self.nrobots = int(self.opts["nrobots"])
+        obs_space, act_space = self.env.observation_space, self.env.action_space
+        if not isinstance(obs_space, gymnasium.spaces.Box):
+            self.env.close()
+            raise ConfigError(f"{env_id}: only Box observation spaces are supported, got "
+                              f"{obs_space}", section="EXP", option="environment")
+        self._obs_shape = self._robot_shape(obs_space.shape, "observation")
+        self.ninputs = self._obs_shape[1]
+        self.discrete = isinstance(act_space, gymnasium.spaces.Discrete)
+        if self.discrete:
+            if self.nrobots > 1:
+                raise ConfigError("a Discrete action space controls one robot",
+                                  section="POLICY", option="nrobots")
+            if self.opts["nbins"] > 1:
+                raise ConfigError("bins need a continuous (Box) action space",
+                                  section="POLICY", option="nbins")
+            noutputs = int(act_space.n)
+            self._action_start = int(act_space.start)
+        elif isinstance(act_space, gymnasium.spaces.Box):
+            noutputs = self._robot_shape(act_space.shape, "action")[1]
+            self._low = np.asarray(act_space.low, dtype=np.float64).reshape(act_space.shape)
+            self._high = np.asarray(act_space.high, dtype=np.float64).reshape(act_space.shape)
+            self._action_shape = act_space.shape
+            self._action_dtype = act_space.dtype
+        else:
+            self.env.close()
+            raise ConfigError(f"{env_id}: only Box or Discrete action spaces are supported, "
+                              f"got {act_space}", section="EXP", option="environment")
+        self.normalizer = Normalizer(self.ninputs) if self.opts["normalize"] else None
+        self.net = Network.from_options(self.ninputs, noutputs, self.opts,
+                                        normalizer=self.normalizer)
+        self.nparams = self.net.nparams
+        self.episodes = int(self.opts["episodes"])
+        self.pepisodes = int(self.opts["pepisodes"])
+        self.maxsteps = int(self.opts["maxsteps"])
+        self.normalizes = bool(self.opts["normalize"]) and self.pepisodes > 0
+
+    def _robot_shape(self, shape: tuple[int, ...], what: str) -> tuple[int, int]:
+        """(robots, values per robot) of a space shape."""
+        if self.nrobots > 1:
+            if len(shape) != 2 or shape[0] != self.nrobots:
+                raise ConfigError(f"nrobots = {self.nrobots} needs an {what} space of shape "
+                                  f"({self.nrobots}, k), {self.env_id} has {shape}",
+                                  section="POLICY", option="nrobots")
+            return self.nrobots, int(shape[1])
+        return 1, int(np.prod(shape, dtype=np.int64))
+
+    # ----------------------------------------------------------------- Task interface
+    def initial_genome(self, seed: int) -> np.ndarray:
+        """Network weights drawn with the ``winit`` rule from ``seed`` (biases 0)."""
+        return self.net.init_params(seed)
+
+    def evaluate(self, genome: np.ndarray, seed: int, episodes: int,
+                 collect: bool = False) -> EvalResult:
+        """Run ``episodes`` seeded episodes of ``genome`` (see the module docstring)."""
+        self.net.set_params(genome)
+        stats = ObservationStats(self.ninputs) if collect else None
+        total, steps = 0.0, 0
+        for e in range(episodes):
+            ret, n, ok = self._episode(self.env, seeds.episode_seed(seed, e), stats)
+            steps += n
+            if not ok:
+                return EvalResult(INVALID_FITNESS, steps, self._stats_vector(stats), invalid=1)
+            total += ret
+        return EvalResult(total / episodes, steps, self._stats_vector(stats))
+
+    @staticmethod
+    def _stats_vector(stats: ObservationStats | None) -> np.ndarray | None:
+        return None if stats is None else stats.vector()
+
+    def _episode(self, env: Any, episode_seed: int, stats: ObservationStats | None,
+                 frames: list[np.ndarray] | None = None) -> tuple[float, int, bool]:
+        """One episode: (summed reward, steps, all values finite)."""
+        net = self.net
+        net.reset(self.nrobots, np.random.default_rng([episode_seed, _NOISE_STREAM]))
+        obs, _ = env.reset(seed=episode_seed)
+        if frames is not None:
+            frames.append(env.render())
+        shape = self._obs_shape
+        ones = np.ones(shape[0] * shape[1])
+        total, steps = 0.0, 0
+        isfinite = math.isfinite
+        while steps < self.maxsteps:
+            x = np.asarray(obs).reshape(shape)
+            # one dot product: NaN and ±inf propagate (a sum beyond 1.8e308 counts as invalid)
+            if not isfinite(ones.dot(x.ravel())):
+                return total, steps, False
+            if stats is not None:
+                stats.add(x)
+            out = net.forward(x)
+            obs, reward, terminated, truncated, _ = env.step(self._action(out))
+            steps += 1
+            if frames is not None:
+                frames.append(env.render())
+            reward = float(reward)
+            if not isfinite(reward):
+                return total, steps, False
+            total += reward
+            if terminated or truncated:
+                break
+        return total, steps, True
+
+    def _action(self, out: np.ndarray) -> Any:
+        if self.discrete:
+            return int(np.argmax(out[0])) + self._action_start
+        action = _clip(out.reshape(self._action_shape), self._low, self._high)
+        return action.astype(self._action_dtype, copy=False)
+
+    def genome_suffix(self) -> np.ndarray:
+        """The normaliser's [mean, std] when normalize = 1, else empty."""
+        return self.normalizer.vectors() if self.normalizer is not None else np.zeros(0)
+
+    def load_suffix(self, suffix: np.ndarray) -> None:
+        """Install the [mean, std] saved after a genome's parameters."""
+        if self.normalizer is None:
+            raise ValueError("this experiment does not normalise observations")
+        self.normalizer.load_vectors(suffix)
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        """The normaliser's sums and vectors (empty without normalisation)."""
+        return self.normalizer.get_state() if self.normalizer is not None else {}
+
+    def set_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """Install a state from :meth:`get_state` (worker processes, checkpoints)."""
+        if self.normalizer is not None and state:
+            self.normalizer.set_state(state)
+
+    def update_normalization(self, stats: np.ndarray) -> None:
+        """Add merged ``[sum, sumsq, count]`` statistics and refresh mean/std."""
+        if self.normalizer is not None:
+            self.normalizer.update(stats)
+
+    def describe(self) -> list[str]:
+        """Lines for ``--info``: environment, spaces, network and episode settings."""
+        lines = [f"gymnasium id: {self.env_id}" + (f" {self.env_kwargs}" if self.env_kwargs
+                                                    else ""),
+                 f"observation space: {self.env.observation_space}",
+                 f"action space: {self.env.action_space}"
+                 + (" (arg-max of the outputs)" if self.discrete else " (outputs clipped)")]
+        lines += self.net.describe()
+        if self.nrobots > 1:
+            kind = "heterogeneous" if self.net.heterogeneous else "shared parameters"
+            lines.append(f"robots: {self.nrobots} ({kind})")
+        lines.append(f"episodes: {self.episodes} per evaluation, {self.pepisodes} "
+                     f"post-evaluation, at most {self.maxsteps} steps")
+        return lines
+
+    def _params_of(self, genome: np.ndarray) -> np.ndarray:
+        genome = np.asarray(genome, dtype=np.float64).ravel()
+        return genome if genome.size == self.nparams else self.split_genome(genome)
+
+    def write_video(self, genome: np.ndarray, seed: int, path: Path) -> EvalResult:
+        """Record one episode (seed ``seeds.test_seed(seed, 0)``) to ``path`` (.mp4 or .gif)."""
+        import imageio.v2 as imageio
+
+        path = Path(path)
+        if path.suffix.lower() not in (".mp4", ".gif"):
+            raise ValueError(f"video file must end in .mp4 or .gif, got '{path.name}'")
+        params = self._params_of(genome)
+        env = _make_env(self.env_id, self.env_kwargs, render_mode="rgb_array")
+        try:
+            self.net.set_params(params)
+            frames: list[np.ndarray] = []
+            ret, n, ok = self._episode(env, seeds.test_seed(seed, 0), None, frames)
+            fps = int(env.metadata.get("render_fps") or 30)
+        finally:
+            env.close()
+        frames = [np.asarray(f) for f in frames if f is not None]
+        if not frames:
+            raise RuntimeError(f"{self.env_id} rendered no frames in rgb_array mode")
+        if path.suffix.lower() == ".gif":
+            imageio.mimsave(path, frames, duration=1000.0 / fps, loop=0)
+        else:
+            imageio.mimsave(path, frames, fps=fps, macro_block_size=1)
+        return EvalResult(ret if ok else INVALID_FITNESS, n, invalid=int(not ok))
+
+    def show(self, genome: np.ndarray, seed: int) -> EvalResult:
+        """Run one episode in the environment's GUI (render_mode "human")."""
+        if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+            raise RuntimeError("no display: set DISPLAY for the GUI, or write a video "
+                               "(--video run.mp4) instead")
+        params = self._params_of(genome)
+        env = _make_env(self.env_id, self.env_kwargs, render_mode="human")
+        try:
+            self.net.set_params(params)
+            ret, n, ok = self._episode(env, seeds.test_seed(seed, 0), None)
+        finally:
+            env.close()
+        return EvalResult(ret if ok else INVALID_FITNESS, n, invalid=int(not ok))
+
+    def close(self) -> None:
+        """Close the environment."""
+        env, self.env = getattr(self, "env", None), None
+        if env is not None:
+            env.close()
+
+
+# --------------------------------------------------------------------- registration
+def resolve_gymnasium_id(name: str) -> str | None:
+    """The Gymnasium id for ``environment = name``: ``name`` or ``evorobotpy3/name``."""
+    import gymnasium
+
+    for candidate in (name, f"{NAMESPACE}/{name}"):
+        try:
+            gymnasium.spec(candidate)
+        except gymnasium.error.Error:
+            continue
+        return candidate
+    return None
+
+
+def _build_task(env_id: str, _name: str, env_opts: Mapping[str, Any],
+                policy_opts: Mapping[str, Any]) -> PolicyTask:
+    return PolicyTask(env_id, env_opts, policy_opts)
+
+
+def _resolve(name: str) -> TaskSpec | None:
+    env_id = resolve_gymnasium_id(name)
+    if env_id is None:
+        return None
+    # a partial of a module-level function pickles, so worker processes can rebuild the task
+    factory = functools.partial(_build_task, env_id)
+    return TaskSpec(name, factory, env_options=(), policy_options=POLICY_OPTIONS,
+                    doc=f"Gymnasium environment {env_id} controlled by an evorobotpy network",
+                    free_env_options=True)
+
+
+def register() -> None:
+    """Let every Gymnasium id be used as ``environment = …`` (idempotent)."""
+    register_resolver(_resolve)
