@@ -14,9 +14,9 @@ Tables:
   μ ranks i = 1..μ, 0 for the rest (paper Algorithm A1; Hansen, arXiv:1604.00772 eq. 49);
 * :func:`nes_table` – NES fitness shaping, max(0, ln(n/2+1) − ln i), used with offset
   −1/n (Wierstra et al., JMLR 15, 2014, §3.1);
-* :func:`linear_table` – linearly decreasing values over the best ⌊n/2⌋ ranks, so the
-  increment between ranks is 1/(n/2) after normalisation (the reference sNES, and the
-  "StepSize 1/(λ/2)" of the paper's Table 6).
+* :func:`linear_table` – linearly decreasing values over the best μ = ⌊n/2⌋ ranks,
+  proportional to 1, (μ−1)/μ, …, 1/μ: the rank increment 1/μ = 1/(n/2) is the
+  "StepSize 1/(λ/2)" of the paper's Table 6 (the reference sNES); normalised to sum 1.
 
 Symmetric (mirrored) populations are folded pair by pair with :func:`fold_pairs`.
 """
