@@ -17,6 +17,7 @@ from pathlib import Path
 import matplotlib.colors as mcolors
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from .results import BESTFIT, BESTGFIT, STEPS, Metric, Task, base_of, family_of
 
@@ -290,6 +291,7 @@ def plot_final_values(seeds: Sequence[int], values: Sequence[float], title: str,
     axes.axhspan(mean - std, mean + std, color="tab:blue", alpha=0.15, label="± std")
     axes.axhline(mean, color="tab:blue", label=f"mean {mean:.2f}")
     axes.scatter(list(seeds), data, color="black", zorder=3, label="runs")
+    axes.xaxis.set_major_locator(MaxNLocator(integer=True))
     axes.set_xlabel("seed")
     axes.set_ylabel("final bestgfit")
     axes.set_title(title)
