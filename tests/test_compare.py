@@ -337,3 +337,32 @@ def test_runs_never_post_evaluated_are_left_out_with_a_note(tmp_path):
     assert analysis.tables[0].cells[("sNES_s", "t")].n == 3
     assert analysis.tables[2].cells[("sNES_s", "t")].n == 4  # its runtime still counts
     assert any("not finite for seed 4" in note for note in analysis.notes)
+
+
+def test_tasks_with_different_variants_and_latex(hopper, tmp_path):
+    other = make_task(tmp_path / "swarm_aggregation",
+                      {"xNES": (1.0, 1.0, 1.0), "xNES_swd": (9.0, 0.5, 1.0)}, seeds=(1, 2, 3, 4))
+    analysis = tables.analyse(results.load_tasks([other, hopper]))
+    performance = analysis.tables[0]
+    assert performance.columns == ["hopper", "swarm_aggregation"]
+    assert performance.rows == sorted([*SPEC, "xNES", "xNES_swd"])
+    markdown = tables.to_markdown(analysis)
+    assert "| xNES | — | " in markdown and "| CMA-ES | " in markdown
+    latex = tables.to_latex(analysis)
+    assert latex.count(r"\begin{table}") == latex.count(r"\end{table}") == 4
+    assert latex.count("{") == latex.count("}")
+    assert r"swarm\_aggregation" in latex and r"xNES\_swd" in latex
+    assert "_aggregation" not in latex.replace(r"\_", "")
+
+
+def test_pairwise_mann_whitney_option_marks_against_the_base(hopper, tmp_path):
+    options = tables.Options(test="mann-whitney")
+    analysis = tables.analyse(results.load_tasks([hopper]), options)
+    task = results.load_tasks([hopper])[0]
+    values = {v.label: [r.bestgfit for r in v.runs] for v in task.variants}
+    p = stats.mann_whitney(values["CMA-ES_s"], values["CMA-ES"])[1]
+    assert analysis.tables[0].cells[("CMA-ES_s", "hopper")].mark == (tables.UP if p < 0.05 else "")
+    assert "uncorrected" in analysis.tables[0].caption
+    assert {(r.a, r.b) for r in analysis.pairs_vs_base} == {("CMA-ES_s", "CMA-ES"),
+                                                            ("sNES_s", "sNES")}
+    assert len(analysis.pairs_all) == 6
