@@ -88,6 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.points < 2:
             raise ValueError(f"--points {args.points}: need at least 2")
+        if not 0 < args.alpha < 1:
+            raise ValueError(f"--alpha {args.alpha}: must lie between 0 and 1")
+        if not 0 <= args.digits <= 12:
+            raise ValueError(f"--digits {args.digits}: must be 0 to 12")
         task_list = results.load_tasks(args.folders)
         if not any(variant.runs for task in task_list for variant in task.variants):
             raise ResultsError(f"{', '.join(args.folders)}: no finished runs")
