@@ -1,0 +1,377 @@
+# cython: language_level=3, boundscheck=False, wraparound=False, cdivision=True
+"""Python face of the MarXbot swarm simulator: the step API and the fused evaluation.
+
+:class:`Simulator` owns one world (no global state: create as many as you like).  Use it
+step by step (``reset``/``step``, poses, LEDs, nest, battery, food: for inspection, plots,
+tests and the Gymnasium environments) or run whole episodes with the controller network in C
+(:meth:`Simulator.evaluate`, the GIL released, no Python per step).
+"""
+
+import numpy as np
+
+cimport numpy as cnp
+from libc.stdint cimport uint64_t
+
+from xdisc.network cimport NET_FEEDFORWARD, NET_FULLY_RECURRENT, Net, net_reset, net_step
+from xdisc.world cimport (
+    FOOD_GRID, FORAGE_NEST_RADIUS, ROBOT_RADIUS, TASK_AGGREGATION, TASK_FORAGING,
+    BATTERY_FULL, World, aggregation_fitness, refresh_trig, sense_all, world_reset, world_step,
+)
+
+from xdisc.irmodel import build_tables
+
+cnp.import_array()
+
+TASKS = {"aggregation": TASK_AGGREGATION, "foraging": TASK_FORAGING}
+NINPUTS = {"aggregation": 14, "foraging": 16}
+NOUTPUTS = 4
+RADIUS = ROBOT_RADIUS
+
+
+cdef double* dptr(cnp.ndarray a):
+    return <double*>cnp.PyArray_DATA(a)
+
+
+cdef class Simulator:
+    """A MarXbot swarm in a walled square arena running ``task`` ("aggregation"/"foraging").
+
+    Lengths in mm, angles in radians (``fov`` in degrees), one step = 0.1 s.  Observations
+    are (nrobots, 14) for aggregation and (nrobots, 16) for foraging: IR units 0-7, camera
+    [right red, right blue, left red, left blue] as fractions of a sector, ground units 0-1
+    (1 = in the nest), and for foraging the battery level and a bias of 1.  Actions are
+    (nrobots, 4) in [-1, 1]: speed, turn, red front LED (> 0 = on), blue rear LED.
+    """
+
+    cdef World w
+    cdef readonly str task
+    cdef readonly int nrobots, ninputs, maxsteps
+    cdef readonly double arena, fov, cam_range, nest_bonus, kdist
+    cdef dict _buf
+    cdef cnp.ndarray _actions
+
+    def __init__(self, str task="aggregation", int nrobots=10, int maxsteps=1000,
+                 double arena=5000.0, double fov=90.0, double cam_range=1000.0,
+                 double nest_bonus=1.0, double kdist=1.0):
+        if task not in TASKS:
+            raise ValueError(f"unknown task {task!r}; known: {', '.join(TASKS)}")
+        if nrobots < (2 if task == "aggregation" else 1):
+            raise ValueError(f"{task} needs at least {2 if task == 'aggregation' else 1} robots")
+        if maxsteps < 1:
+            raise ValueError("maxsteps must be >= 1")
+        if not 0.0 < fov <= 180.0:
+            raise ValueError("fov must be in (0, 180] degrees")
+        if arena < 2500.0:
+            raise ValueError("arena must be at least 2500 mm")
+        if cam_range <= 0:
+            raise ValueError("cam_range must be > 0")
+        self.task = task
+        self.nrobots = nrobots
+        self.ninputs = NINPUTS[task]
+        self.maxsteps = maxsteps
+        self.arena, self.fov, self.cam_range = arena, fov, cam_range
+        self.nest_bonus, self.kdist = nest_bonus, kdist
+        n = nrobots
+        b = {
+            "x": np.zeros(n), "y": np.zeros(n), "th": np.zeros(n),
+            "cth": np.zeros(n), "sth": np.zeros(n),
+            "red": np.zeros(n, np.uint8), "blue": np.zeros(n, np.uint8),
+            "in_nest": np.zeros(n, np.uint8), "battery": np.zeros(n, np.intc),
+            "carried": np.zeros(n, np.intc), "delivered": np.zeros(n, np.intc),
+            "food": np.zeros(FOOD_GRID * FOOD_GRID, np.uint8),
+            "obs": np.zeros((n, self.ninputs)), "nb_idx": np.zeros(n * n, np.intc),
+            "nb_d2": np.zeros(n * n), "nb_ang": np.zeros(n * n), "nb_count": np.zeros(n, np.intc),
+            "occ_lo": np.zeros(n + 1), "occ_hi": np.zeros(n + 1),
+        }
+        b.update(build_tables())
+        self._buf = b
+        self._actions = np.zeros((n, NOUTPUTS))
+        cdef World* w = &self.w
+        w.task = TASKS[task]
+        w.n = n
+        w.ninputs = self.ninputs
+        w.maxsteps = maxsteps
+        w.step = 0
+        w.arena = arena
+        w.fov_half = 0.5 * fov * np.pi / 180.0
+        w.cos_half = np.cos(w.fov_half)
+        w.sin_half = np.sin(w.fov_half)
+        w.cam_range = cam_range
+        w.nest_bonus = nest_bonus
+        w.kdist = kdist
+        if task == "aggregation":
+            w.nest_r = ROBOT_RADIUS * (1.0 + 1.0 / np.sin(np.pi / n))
+        else:
+            w.nest_r = FORAGE_NEST_RADIUS
+        w.nest_x = w.nest_y = 0.5 * arena
+        w.x = dptr(b["x"])
+        w.y = dptr(b["y"])
+        w.th = dptr(b["th"])
+        w.cth = dptr(b["cth"])
+        w.sth = dptr(b["sth"])
+        w.red = <unsigned char*>cnp.PyArray_DATA(b["red"])
+        w.blue = <unsigned char*>cnp.PyArray_DATA(b["blue"])
+        w.in_nest = <unsigned char*>cnp.PyArray_DATA(b["in_nest"])
+        w.battery = <int*>cnp.PyArray_DATA(b["battery"])
+        w.carried = <int*>cnp.PyArray_DATA(b["carried"])
+        w.delivered = <int*>cnp.PyArray_DATA(b["delivered"])
+        w.food = <unsigned char*>cnp.PyArray_DATA(b["food"])
+        w.obs = dptr(b["obs"])
+        w.nb_idx = <int*>cnp.PyArray_DATA(b["nb_idx"])
+        w.nb_d2 = dptr(b["nb_d2"])
+        w.nb_ang = dptr(b["nb_ang"])
+        w.nb_count = <int*>cnp.PyArray_DATA(b["nb_count"])
+        w.occ_lo = dptr(b["occ_lo"])
+        w.occ_hi = dptr(b["occ_hi"])
+        w.ir.h_wall = dptr(b["h_wall"])
+        w.ir.h_robot = dptr(b["h_robot"])
+        w.ir.a_wall = dptr(b["a_wall"])
+        w.ir.a_robot = dptr(b["a_robot"])
+        w.ir.n_gap = b["a_wall"].shape[0]
+        from xdisc.irmodel import GAP_STEP
+        w.ir.inv_gap_step = 1.0 / GAP_STEP
+        # sensing ranges: the first gap from which the tables are zero for good
+        w.ir.wall_range = (int(np.nonzero(b["a_wall"])[0].max()) + 1) * GAP_STEP
+        w.ir.robot_range = (int(np.nonzero(b["a_robot"])[0].max()) + 1) * GAP_STEP
+        for i in range(n):
+            b["x"][i] = ROBOT_RADIUS * 3 * (i + 1)
+            b["y"][i] = ROBOT_RADIUS * 3
+        b["battery"][:] = BATTERY_FULL
+        b["food"][:] = 1
+        refresh_trig(w)
+        sense_all(w)
+
+    # ------------------------------------------------------------------ step API
+    def reset(self, seed):
+        """Start an episode from ``seed`` (an integer, 0..2^64-1); return the observation."""
+        cdef uint64_t s = <uint64_t>(int(seed) & 0xFFFFFFFFFFFFFFFF)
+        cdef int rc
+        with nogil:
+            rc = world_reset(&self.w, s)
+        if rc != 0:
+            raise RuntimeError(f"cannot place {self.nrobots} robots in this arena")
+        return self.observation
+
+    def step(self, actions):
+        """Advance one step; ``actions`` (nrobots, 4).  Returns (observation, reward, done)."""
+        a = np.ascontiguousarray(actions, dtype=np.float64)
+        if a.shape != (self.nrobots, NOUTPUTS):
+            raise ValueError(f"actions must have shape ({self.nrobots}, {NOUTPUTS}), "
+                             f"got {a.shape}")
+        cdef double reward = 0.0
+        cdef bint done
+        cdef double* p = dptr(a)
+        with nogil:
+            done = world_step(&self.w, p, &reward)
+        return self.observation, reward, bool(done)
+
+    def sense(self):
+        """Recompute the observation from the current state (after ``set_*``); return it."""
+        refresh_trig(&self.w)
+        sense_all(&self.w)
+        return self.observation
+
+    @property
+    def observation(self):
+        """Copy of the current observation, (nrobots, ninputs)."""
+        return self._buf["obs"].copy()
+
+    @property
+    def step_count(self):
+        return self.w.step
+
+    @property
+    def poses(self):
+        """(nrobots, 3): x, y (mm) and heading (radians, counter-clockwise from +x)."""
+        return np.stack([self._buf["x"], self._buf["y"], self._buf["th"]], axis=1)
+
+    @property
+    def leds(self):
+        """(nrobots, 2) booleans: red front LED, blue rear LED."""
+        return np.stack([self._buf["red"], self._buf["blue"]], axis=1).astype(bool)
+
+    @property
+    def nest(self):
+        """(x, y, radius) of the nest, mm."""
+        return (self.w.nest_x, self.w.nest_y, self.w.nest_r)
+
+    @property
+    def in_nest(self):
+        return self._buf["in_nest"].astype(bool)
+
+    @property
+    def battery(self):
+        """Battery levels in [0, 1] (foraging)."""
+        return self._buf["battery"] / float(BATTERY_FULL)
+
+    @property
+    def carried(self):
+        return self._buf["carried"].copy()
+
+    @property
+    def delivered(self):
+        """Items each robot delivered to the nest in this episode (foraging)."""
+        return self._buf["delivered"].copy()
+
+    @property
+    def food(self):
+        """(20, 20) booleans indexed [row y, column x]: cells still holding their item."""
+        return self._buf["food"].reshape(FOOD_GRID, FOOD_GRID).astype(bool)
+
+    def set_poses(self, poses):
+        """Place the robots by hand: (nrobots, 3) x, y, heading (no collision check)."""
+        p = np.asarray(poses, dtype=np.float64)
+        if p.shape != (self.nrobots, 3):
+            raise ValueError(f"poses must have shape ({self.nrobots}, 3)")
+        self._buf["x"][:] = p[:, 0]
+        self._buf["y"][:] = p[:, 1]
+        self._buf["th"][:] = np.mod(p[:, 2], 2 * np.pi)
+
+    def set_leds(self, red, blue):
+        self._buf["red"][:] = np.asarray(red, dtype=bool)
+        self._buf["blue"][:] = np.asarray(blue, dtype=bool)
+
+    def set_nest(self, x, y, radius=None):
+        self.w.nest_x = x
+        self.w.nest_y = y
+        if radius is not None:
+            self.w.nest_r = radius
+
+    def set_battery(self, levels):
+        """Battery levels in [0, 1], rounded to steps of 0.01."""
+        lv = np.clip(np.asarray(levels, dtype=np.float64), 0, 1)
+        self._buf["battery"][:] = np.rint(lv * BATTERY_FULL).astype(np.intc)
+
+    def set_carried(self, counts):
+        self._buf["carried"][:] = np.asarray(counts, dtype=np.intc)
+
+    def aggregation_fitness(self):
+        """Eq. 6-7 for the current positions, averaged over robots."""
+        return aggregation_fitness(&self.w)
+
+    # ------------------------------------------------------------------ fused evaluation
+    def evaluate(self, params, seeds, int architecture=2, int nhiddens=10, int nlayers=1,
+                 int bias=1, int afunction=2, int out_type=2, int heterogeneous=0):
+        """Run one episode per seed with the network in C; return (fitness per episode, steps).
+
+        ``params`` follows :mod:`evorobotpy3.net`'s layout for architecture 0 (feed-forward,
+        ``nlayers`` hidden layers of ``nhiddens``) or 2 (fully recurrent); one set shared by
+        all robots, or one per robot when ``heterogeneous``.  An episode runs ``maxsteps``
+        steps (foraging: fewer if every battery is empty); its fitness is its summed reward.
+        """
+        cdef Net net
+        layout = net_layout(self.ninputs, NOUTPUTS, architecture, nhiddens, nlayers, bias)
+        nsets = self.nrobots if heterogeneous else 1
+        p = np.ascontiguousarray(params, dtype=np.float64).ravel()
+        per_set = layout["nparams"]
+        if p.size != per_set * nsets:
+            raise ValueError(f"the network needs {per_set * nsets} parameters, got {p.size}")
+        if afunction not in (1, 2, 3, 4) or out_type not in (1, 2, 3, 4):
+            raise ValueError("afunction and out_type must be 1, 2, 3 or 4")
+        bias_t, wt_t = transpose_params(p.reshape(nsets, per_set), layout)
+        nneurons = layout["nneurons"]
+        act = np.zeros((self.nrobots, nneurons))
+        netin = np.zeros(max(nneurons, 16) + 16)
+        seeds_arr = np.asarray([int(s) & 0xFFFFFFFFFFFFFFFF for s in seeds], dtype=np.uint64)
+        cdef int neps = seeds_arr.shape[0]
+        fit = np.zeros(neps)
+        net.arch = architecture
+        net.ni = self.ninputs
+        net.nh = layout["nh"]
+        net.nlayers = layout["nlayers"]
+        net.no = NOUTPUTS
+        net.afun = afunction
+        net.ofun = out_type
+        net.nrobots = self.nrobots
+        net.nneurons = nneurons
+        net.nsets = nsets
+        net.set_bias = bias_t.shape[1]
+        net.set_weights = wt_t.shape[1]
+        net.stride_rec = padded(nneurons - self.ninputs)
+        net.stride_h = padded(layout["nh"])
+        net.stride_o = padded(NOUTPUTS)
+        net.bias = dptr(bias_t)
+        net.wt = dptr(wt_t)
+        net.act = dptr(act)
+        net.netin = dptr(netin)
+        cdef World* w = &self.w
+        cdef double* actions = dptr(self._actions)
+        cdef double* fitp = dptr(fit)
+        cdef uint64_t* sp = <uint64_t*>cnp.PyArray_DATA(seeds_arr)
+        cdef long long steps = 0
+        cdef int e, t, bad = 0
+        cdef double reward, total
+        cdef bint done
+        with nogil:
+            for e in range(neps):
+                if world_reset(w, sp[e]) != 0:
+                    bad = 1
+                    break
+                net_reset(&net)
+                total = 0.0
+                for t in range(w.maxsteps):
+                    net_step(&net, w.obs, w.ninputs, actions)
+                    done = world_step(w, actions, &reward)
+                    total += reward
+                    steps += 1
+                    if done:
+                        break
+                fitp[e] = total
+        if bad:
+            raise RuntimeError(f"cannot place {self.nrobots} robots in this arena")
+        return fit, int(steps)
+
+
+def net_layout(int ninputs, int noutputs, int architecture, int nhiddens, int nlayers, int bias):
+    """Sizes of a network the C path runs: blocks as (npost, npre), bias count, nparams."""
+    if architecture == NET_FULLY_RECURRENT:
+        if nhiddens < 0:
+            raise ValueError("nhiddens must be >= 0")
+        nrec = nhiddens + noutputs
+        nneurons = ninputs + nrec
+        blocks = [(nrec, nneurons)]
+        nh, nl = nhiddens, 1
+    elif architecture == NET_FEEDFORWARD:
+        nl = nlayers if nhiddens > 0 else 0
+        if nhiddens > 0 and nlayers < 1:
+            raise ValueError("nlayers must be >= 1")
+        nh = nhiddens
+        sizes = [ninputs] + [nhiddens] * nl + [noutputs]
+        blocks = [(sizes[k + 1], sizes[k]) for k in range(len(sizes) - 1)]
+        nneurons = ninputs + nh * nl + noutputs
+    else:
+        raise ValueError("the C controller supports architecture 0 (feed-forward) and "
+                         "2 (fully recurrent)")
+    nbias = (nneurons - ninputs) if bias else 0
+    nparams = nbias + sum(a * b for a, b in blocks)
+    return {"blocks": blocks, "nbias": nbias, "ninputs": ninputs, "nparams": nparams, "nneurons": nneurons,
+            "nh": nh, "nlayers": nl}
+
+
+def padded(int width):
+    """Row length of a transposed block: 16 (the register kernel) for up to 16 receivers."""
+    return 16 if width <= 16 else width
+
+
+def transpose_params(sets, layout):
+    """Split parameter sets into bias tables (zeros without biases) and transposed blocks.
+
+    Block (npost, npre) becomes npre rows of ``padded(npost)`` values (zero padding).
+    """
+    nsets = sets.shape[0]
+    bias_t = np.zeros((nsets, layout["nneurons"] - layout["ninputs"]))
+    size = sum(npre * padded(npost) for npost, npre in layout["blocks"])
+    wt_t = np.zeros((nsets, size))
+    for s in range(nsets):
+        row = sets[s]
+        if layout["nbias"]:
+            bias_t[s, :layout["nbias"]] = row[:layout["nbias"]]
+        off = layout["nbias"]
+        out = 0
+        for npost, npre in layout["blocks"]:
+            block = row[off:off + npost * npre].reshape(npost, npre)
+            table = np.zeros((npre, padded(npost)))
+            table[:, :npost] = block.T
+            wt_t[s, out:out + table.size] = table.ravel()
+            off += npost * npre
+            out += table.size
+    return np.ascontiguousarray(bias_t), np.ascontiguousarray(wt_t)

@@ -1,0 +1,97 @@
+"""Gymnasium faces of the swarm simulator: one environment object drives the whole swarm.
+
+``observation`` is (nrobots, 14 or 16), ``action`` (nrobots, 4) in [-1, 1]; ``reward`` is the
+task's step reward (aggregation: 0 until the last step, then Eq. 6-7 averaged over robots;
+foraging: items delivered in the step).  An episode is truncated after ``maxsteps`` steps;
+foraging terminates early when every battery is empty.  ``reset(seed=s)`` gives the same
+initial state as :meth:`xdisc.Simulator.reset` with ``s`` (and as the fused evaluation), so a
+network stepped through this face and the fused C controller see the same episodes.
+``render()`` (render_mode "rgb_array") draws the arena with matplotlib.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from xdisc.core import NINPUTS, NOUTPUTS, Simulator
+
+__all__ = ["ENV_IDS", "SwarmAggregationEnv", "SwarmEnv", "SwarmForagingEnv", "register"]
+
+ENV_IDS = {"aggregation": "evorobotpy3/SwarmAggregation-v0",
+           "foraging": "evorobotpy3/SwarmForaging-v0"}
+
+
+class SwarmEnv(gymnasium.Env):
+    """A MarXbot swarm task as one Gymnasium environment (see the module docstring)."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, task: str = "aggregation", nrobots: int = 10, maxsteps: int = 1000,
+                 fov: float = 90.0, cam_range: float = 1000.0, nest_bonus: float = 1.0,
+                 kdist: float = 1.0, arena: float = 5000.0,
+                 render_mode: str | None = None) -> None:
+        self.sim = Simulator(task, nrobots=nrobots, maxsteps=maxsteps, arena=arena, fov=fov,
+                             cam_range=cam_range, nest_bonus=nest_bonus, kdist=kdist)
+        self.task = task
+        self.nrobots = nrobots
+        self.maxsteps = maxsteps
+        self.render_mode = render_mode
+        n_in = NINPUTS[task]
+        high = np.full((nrobots, n_in), np.inf)
+        self.observation_space = gymnasium.spaces.Box(-high, high, dtype=np.float64)
+        self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (nrobots, NOUTPUTS),
+                                                 dtype=np.float64)
+
+    def reset(self, *, seed: int | None = None,
+              options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        super().reset(seed=seed)
+        if seed is None:
+            seed = int(self.np_random.integers(0, 2**63))
+        obs = self.sim.reset(seed)
+        return obs, self._info()
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        obs, reward, done = self.sim.step(np.asarray(action, dtype=np.float64))
+        truncated = self.sim.step_count >= self.maxsteps
+        terminated = bool(done and not truncated)
+        return obs, float(reward), terminated, bool(truncated), self._info()
+
+    def _info(self) -> dict[str, Any]:
+        info: dict[str, Any] = {"poses": self.sim.poses, "leds": self.sim.leds,
+                                "nest": self.sim.nest, "step": self.sim.step_count}
+        if self.task == "foraging":
+            info["battery"] = self.sim.battery
+            info["delivered"] = int(self.sim.delivered.sum())
+        return info
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode != "rgb_array":
+            return None
+        from xdisc.render import draw_frame
+
+        return draw_frame(self.sim)
+
+
+class SwarmAggregationEnv(SwarmEnv):
+    """Swarm aggregation (paper Eq. 6-7), 14 inputs per robot."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(task="aggregation", **kwargs)
+
+
+class SwarmForagingEnv(SwarmEnv):
+    """Swarm foraging (paper Eq. 8), 16 inputs per robot."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(task="foraging", **kwargs)
+
+
+def register() -> None:
+    """Register both ids with Gymnasium (idempotent)."""
+    for name, cls in (("aggregation", "SwarmAggregationEnv"), ("foraging", "SwarmForagingEnv")):
+        env_id = ENV_IDS[name]
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=f"xdisc.envs:{cls}")

@@ -1,0 +1,470 @@
+# cython: language_level=3
+"""The MarXbot world shared by swarm aggregation and swarm foraging (C-level, header-only).
+
+Units: millimetres, radians, steps of 0.1 s.  Square arena ``[0, W]^2`` with thin walls, one
+circular nest, ``n`` MarXbots (radius 85 mm, axle 104 mm, 500 mm/s).  One step: every robot
+in index order maps its action to wheel displacements, moves along the exact arc, and undoes
+the whole move if it then touches a wall or a robot (earlier robots at their new, later ones
+at their old positions); the task bookkeeping follows each move; then every robot is sensed.
+See ``xdisc/README.md`` for the decisions taken where the reference simulator had bugs.
+"""
+
+from libc.math cimport M_PI, cos, fabs, sin, sqrt
+from libc.stdint cimport uint64_t
+
+from xdisc.camera cimport cam_robot
+from xdisc.fastmath cimport fast_atan2
+from xdisc.infrared cimport IR_UNITS, IRTables, ir_accumulate
+from xdisc.rng cimport rng_range, rng_seed, rng_uniform
+
+cdef enum:
+    TASK_AGGREGATION = 0
+    TASK_FORAGING = 1
+    FOOD_GRID = 20
+    BATTERY_FULL = 100              # ticks of 0.01
+    PLACE_ATTEMPTS = 100000         # aggregation: attempts per robot before giving up
+    FORAGE_ATTEMPTS = 200           # foraging: attempts before the start disc grows
+
+cdef extern from *:
+    """
+    #define XD_ROBOT_RADIUS 85.0          /* mm */
+    #define XD_AXLE 104.0                 /* mm between the wheels */
+    #define XD_MAX_STEP 50.0              /* mm per step: 500 mm/s * 0.1 s */
+    #define XD_STRAIGHT_EPS 1e-5
+    #define XD_AGG_NEST_MARGIN 200.0      /* nest rim to walls */
+    #define XD_AGG_ROBOT_MARGIN 200.0     /* robot centres to walls at the start */
+    #define XD_AGG_ROBOT_NEST_DIST 500.0  /* robot centres to the nest centre at the start */
+    #define XD_AGG_ROBOT_DIST 200.0       /* between robot centres at the start */
+    #define XD_FORAGE_NEST_RADIUS 400.0
+    #define XD_FORAGE_NEST_MARGIN 1000.0  /* nest centre to walls */
+    #define XD_FORAGE_ROBOT_DIST 175.0    /* 2R + 5 between robot centres at the start */
+    #define XD_NO_ANGLE 1e9               /* bearing not computed */
+    """
+    const double ROBOT_RADIUS "XD_ROBOT_RADIUS"
+    const double AXLE "XD_AXLE"
+    const double MAX_STEP "XD_MAX_STEP"
+    const double STRAIGHT_EPS "XD_STRAIGHT_EPS"
+    const double AGG_NEST_MARGIN "XD_AGG_NEST_MARGIN"
+    const double AGG_ROBOT_MARGIN "XD_AGG_ROBOT_MARGIN"
+    const double AGG_ROBOT_NEST_DIST "XD_AGG_ROBOT_NEST_DIST"
+    const double AGG_ROBOT_DIST "XD_AGG_ROBOT_DIST"
+    const double FORAGE_NEST_RADIUS "XD_FORAGE_NEST_RADIUS"
+    const double FORAGE_NEST_MARGIN "XD_FORAGE_NEST_MARGIN"
+    const double FORAGE_ROBOT_DIST "XD_FORAGE_ROBOT_DIST"
+    const double NO_ANGLE "XD_NO_ANGLE"
+
+
+cdef struct World:
+    int task
+    int n
+    int ninputs
+    int maxsteps
+    int step
+    double arena
+    double fov_half
+    double cos_half, sin_half
+    double cam_range
+    double nest_bonus
+    double kdist
+    double nest_x, nest_y, nest_r
+    double* x
+    double* y
+    double* th
+    double* cth                     # cos and sin of the headings, refreshed by sense_all
+    double* sth
+    unsigned char* red
+    unsigned char* blue
+    unsigned char* in_nest
+    int* battery
+    int* carried
+    int* delivered                  # per robot, this episode
+    unsigned char* food             # FOOD_GRID^2 cells, 1 = item present
+    double* obs                     # (n, ninputs)
+    int* nb_idx                     # (n, n) neighbours within sensing range
+    double* nb_d2
+    double* nb_ang                  # world bearing to the neighbour (IR range), else > 1e8
+    int* nb_count
+    double* occ_lo                  # (n + 1,) camera occluders
+    double* occ_hi
+    uint64_t rng[4]
+    IRTables ir
+
+
+cdef inline double clip_action(double a) noexcept nogil:
+    if a != a:
+        return 0.0
+    if a > 1.0:
+        return 1.0
+    if a < -1.0:
+        return -1.0
+    return a
+
+
+cdef inline double wrap_angle(double a) noexcept nogil:
+    """Into [0, 2 pi) (one correction suffices: a turn is below 1 rad)."""
+    if a >= 2.0 * M_PI:
+        a -= 2.0 * M_PI
+    elif a < 0.0:
+        a += 2.0 * M_PI
+    return a
+
+
+cdef inline void wheel_steps(double speed, double turn, double* left,
+                             double* right) noexcept nogil:
+    """Speed-and-turn mapping: actions in [-1, 1] -> wheel displacements (mm per step)."""
+    cdef double v = (clip_action(speed) + 1.0) * 0.5 * MAX_STEP
+    cdef double u = (clip_action(turn) + 1.0) * 0.5
+    if u < 0.5:
+        left[0] = v * (1.0 - 4.0 * (0.5 - u))
+        right[0] = v
+    else:
+        left[0] = v
+        right[0] = v * (1.0 - 4.0 * (u - 0.5))
+
+
+cdef inline void move_pose(double* x, double* y, double* th, double* c, double* s,
+                           double left, double right) noexcept nogil:
+    """Differential-drive motion along the exact arc for the given wheel displacements.
+
+    ``c``/``s`` hold cos/sin of the heading and are updated with it.
+    """
+    cdef double old = th[0], new, w, rc, cn, sn
+    if fabs(left - right) < STRAIGHT_EPS:
+        x[0] += right * c[0]
+        y[0] += right * s[0]
+        return
+    if left < right:
+        w = (right - left) / AXLE
+        new = old + w
+        cn = cos(new)
+        sn = sin(new)
+        rc = left / w + 0.5 * AXLE
+        x[0] += rc * (sn - s[0])
+        y[0] -= rc * (cn - c[0])
+    else:
+        w = (left - right) / AXLE
+        new = old - w
+        cn = cos(new)
+        sn = sin(new)
+        rc = right / w + 0.5 * AXLE
+        x[0] -= rc * (sn - s[0])
+        y[0] += rc * (cn - c[0])
+    th[0] = wrap_angle(new)
+    c[0] = cn
+    s[0] = sn
+
+
+cdef inline void refresh_trig(World* w) noexcept nogil:
+    """Recompute the cached cos/sin of every heading (after placing robots)."""
+    cdef int i
+    for i in range(w.n):
+        w.cth[i] = cos(w.th[i])
+        w.sth[i] = sin(w.th[i])
+
+
+cdef inline bint collides(const World* w, int i) noexcept nogil:
+    """Robot i touches a wall (gap <= 0) or overlaps another robot (centres < 2R)."""
+    cdef double xi = w.x[i], yi = w.y[i], dx, dy
+    cdef double lim = 4.0 * ROBOT_RADIUS * ROBOT_RADIUS
+    if xi <= ROBOT_RADIUS or yi <= ROBOT_RADIUS:
+        return True
+    if xi >= w.arena - ROBOT_RADIUS or yi >= w.arena - ROBOT_RADIUS:
+        return True
+    cdef int j
+    for j in range(w.n):
+        if j != i:
+            dx = w.x[j] - xi
+            dy = w.y[j] - yi
+            if dx * dx + dy * dy < lim:
+                return True
+    return False
+
+
+cdef inline bint in_nest(const World* w, double x, double y) noexcept nogil:
+    cdef double dx = x - w.nest_x, dy = y - w.nest_y
+    return dx * dx + dy * dy < w.nest_r * w.nest_r
+
+
+cdef inline double nearest_robot_d2(const World* w, int count, double x, double y) noexcept nogil:
+    cdef double best = 1e300, dx, dy, d2
+    cdef int j
+    for j in range(count):
+        dx = w.x[j] - x
+        dy = w.y[j] - y
+        d2 = dx * dx + dy * dy
+        if d2 < best:
+            best = d2
+    return best
+
+
+cdef inline int place_aggregation(World* w) noexcept nogil:
+    """Nest anywhere 200 mm from the walls; robots outside it, apart.  -1 if impossible."""
+    cdef double lo = w.nest_r + AGG_NEST_MARGIN, hi = w.arena - w.nest_r - AGG_NEST_MARGIN
+    if lo < hi:
+        w.nest_x = rng_range(w.rng, lo, hi)
+        w.nest_y = rng_range(w.rng, lo, hi)
+    else:
+        w.nest_x = 0.5 * w.arena
+        w.nest_y = 0.5 * w.arena
+    cdef int i, k
+    cdef double x, y, th, dx, dy
+    for i in range(w.n):
+        for k in range(PLACE_ATTEMPTS):
+            th = rng_range(w.rng, 0.0, 2.0 * M_PI)
+            x = rng_range(w.rng, AGG_ROBOT_MARGIN, w.arena - AGG_ROBOT_MARGIN)
+            y = rng_range(w.rng, AGG_ROBOT_MARGIN, w.arena - AGG_ROBOT_MARGIN)
+            dx = x - w.nest_x
+            dy = y - w.nest_y
+            if dx * dx + dy * dy < AGG_ROBOT_NEST_DIST * AGG_ROBOT_NEST_DIST:
+                continue
+            if nearest_robot_d2(w, i, x, y) < AGG_ROBOT_DIST * AGG_ROBOT_DIST:
+                continue
+            break
+        else:
+            return -1
+        w.x[i] = x
+        w.y[i] = y
+        w.th[i] = th
+    return 0
+
+
+cdef inline int place_foraging(World* w) noexcept nogil:
+    """Nest of radius 400 at least 1 m from the walls; robots with centres inside it, apart.
+
+    When a robot finds no free spot in FORAGE_ATTEMPTS draws, the start disc grows by one
+    robot radius (only with large swarms), so robots never start overlapping.
+    """
+    w.nest_x = rng_range(w.rng, FORAGE_NEST_MARGIN, w.arena - FORAGE_NEST_MARGIN)
+    w.nest_y = rng_range(w.rng, FORAGE_NEST_MARGIN, w.arena - FORAGE_NEST_MARGIN)
+    cdef double disc = w.nest_r * 0.999999
+    cdef int i, k, grow
+    cdef double x, y, th, rad, ang, lim = ROBOT_RADIUS + 1.0
+    for i in range(w.n):
+        grow = 0
+        while True:
+            for k in range(FORAGE_ATTEMPTS):
+                th = rng_range(w.rng, 0.0, 2.0 * M_PI)
+                rad = disc * sqrt(rng_uniform(w.rng))
+                ang = rng_range(w.rng, 0.0, 2.0 * M_PI)
+                x = w.nest_x + rad * cos(ang)
+                y = w.nest_y + rad * sin(ang)
+                if x <= lim or y <= lim or x >= w.arena - lim or y >= w.arena - lim:
+                    continue
+                if nearest_robot_d2(w, i, x, y) < FORAGE_ROBOT_DIST * FORAGE_ROBOT_DIST:
+                    continue
+                break
+            else:
+                disc += ROBOT_RADIUS
+                grow += 1
+                if grow > 1000:
+                    return -1
+                continue
+            break
+        w.x[i] = x
+        w.y[i] = y
+        w.th[i] = th
+    return 0
+
+
+cdef inline void sense_all(World* w) noexcept nogil:
+    """Build the observation of every robot from the current poses and LED states."""
+    cdef int n = w.n, ni = w.ninputs, i, j, k, m, c
+    cdef double R = ROBOT_RADIUS
+    cdef double ir_reach = 2.0 * R + w.ir.robot_range
+    cdef double reach = w.cam_range if w.cam_range > ir_reach else ir_reach
+    cdef double reach2 = reach * reach, ir2 = ir_reach * ir_reach, cam2 = w.cam_range * w.cam_range
+    cdef double dx, dy, d2, d, ch, sh, lx, ly, gap, tmpd, tmpa, ang
+    cdef double* o
+    cdef int* idx
+    cdef double* dd
+    cdef double* aa
+    cdef int tmpi, nocc
+    for i in range(n):
+        w.nb_count[i] = 0
+    for i in range(n):
+        for j in range(i + 1, n):
+            dx = w.x[j] - w.x[i]
+            dy = w.y[j] - w.y[i]
+            d2 = dx * dx + dy * dy
+            if d2 < reach2:
+                ang = fast_atan2(dy, dx) if d2 < ir2 else NO_ANGLE
+                w.nb_idx[i * n + w.nb_count[i]] = j
+                w.nb_d2[i * n + w.nb_count[i]] = d2
+                w.nb_ang[i * n + w.nb_count[i]] = ang
+                w.nb_count[i] += 1
+                w.nb_idx[j * n + w.nb_count[j]] = i
+                w.nb_d2[j * n + w.nb_count[j]] = d2
+                w.nb_ang[j * n + w.nb_count[j]] = ang + M_PI if d2 < ir2 else NO_ANGLE
+                w.nb_count[j] += 1
+    for i in range(n):
+        o = w.obs + i * ni
+        for k in range(ni):
+            o[k] = 0.0
+        # infrared: walls (nearest point of each wall) then robots
+        gap = w.x[i] - R
+        if gap < w.ir.wall_range:
+            ir_accumulate(&w.ir, False, gap, M_PI - w.th[i], o)
+        gap = w.arena - w.x[i] - R
+        if gap < w.ir.wall_range:
+            ir_accumulate(&w.ir, False, gap, -w.th[i], o)
+        gap = w.y[i] - R
+        if gap < w.ir.wall_range:
+            ir_accumulate(&w.ir, False, gap, -0.5 * M_PI - w.th[i], o)
+        gap = w.arena - w.y[i] - R
+        if gap < w.ir.wall_range:
+            ir_accumulate(&w.ir, False, gap, 0.5 * M_PI - w.th[i], o)
+        idx = w.nb_idx + i * n
+        dd = w.nb_d2 + i * n
+        aa = w.nb_ang + i * n
+        c = w.nb_count[i]
+        for k in range(c):
+            if dd[k] < ir2:
+                ir_accumulate(&w.ir, True, sqrt(dd[k]) - 2.0 * R, aa[k] - w.th[i], o)
+        for k in range(IR_UNITS):
+            if o[k] > 1.0:
+                o[k] = 1.0
+        # camera: sort the neighbours nearest first (insertion sort), perceive in that order
+        for k in range(1, c):
+            tmpd = dd[k]
+            tmpi = idx[k]
+            tmpa = aa[k]
+            m = k - 1
+            while m >= 0 and dd[m] > tmpd:
+                dd[m + 1] = dd[m]
+                idx[m + 1] = idx[m]
+                aa[m + 1] = aa[m]
+                m -= 1
+            dd[m + 1] = tmpd
+            idx[m + 1] = tmpi
+            aa[m + 1] = tmpa
+        ch = w.cth[i]
+        sh = w.sth[i]
+        nocc = 0
+        for k in range(c):
+            if dd[k] >= cam2:
+                break
+            j = idx[k]
+            dx = w.x[j] - w.x[i]
+            dy = w.y[j] - w.y[i]
+            lx = dx * ch + dy * sh
+            if lx <= -R:
+                continue
+            ly = -dx * sh + dy * ch
+            d = sqrt(dd[k])
+            nocc = cam_robot(lx, ly, d, aa[k] - w.th[i], w.cth[j] * ch + w.sth[j] * sh,
+                             w.sth[j] * ch - w.cth[j] * sh, w.red[j], w.blue[j], R,
+                             w.fov_half, w.cos_half, w.sin_half, w.occ_lo, w.occ_hi, nocc,
+                             o + IR_UNITS)
+        for k in range(IR_UNITS, IR_UNITS + 4):
+            o[k] = o[k] / w.fov_half
+        # ground: unit 0 sees dark areas (none in these arenas), unit 1 the grey nest
+        w.in_nest[i] = in_nest(w, w.x[i], w.y[i])
+        o[13] = 1.0 if w.in_nest[i] else 0.0
+        if w.task == TASK_FORAGING:
+            o[14] = w.battery[i] / <double>BATTERY_FULL
+            o[15] = 1.0
+
+
+cdef inline int world_reset(World* w, uint64_t seed) noexcept nogil:
+    """New episode from ``seed``: nest, robots, LEDs off, full batteries, food; then sense."""
+    rng_seed(w.rng, seed)
+    w.step = 0
+    cdef int i, rc
+    if w.task == TASK_AGGREGATION:
+        rc = place_aggregation(w)
+    else:
+        rc = place_foraging(w)
+    for i in range(w.n):
+        w.red[i] = 0
+        w.blue[i] = 0
+        w.battery[i] = BATTERY_FULL
+        w.carried[i] = 0
+        w.delivered[i] = 0
+    for i in range(FOOD_GRID * FOOD_GRID):
+        w.food[i] = 1
+    refresh_trig(w)
+    sense_all(w)
+    return rc
+
+
+cdef inline double aggregation_fitness(const World* w) noexcept nogil:
+    """Eq. 6-7 averaged over robots: nest_bonus * in_nest + kdist * (1 - mean distance / D)."""
+    cdef int n = w.n, i, j
+    cdef double diag = sqrt(2.0) * w.arena, total = 0.0, sumd, dx, dy
+    for i in range(n):
+        sumd = 0.0
+        for j in range(n):
+            if j != i:
+                dx = w.x[j] - w.x[i]
+                dy = w.y[j] - w.y[i]
+                sumd += sqrt(dx * dx + dy * dy)
+        total += w.nest_bonus * (1.0 if in_nest(w, w.x[i], w.y[i]) else 0.0)
+        if n > 1:
+            total += w.kdist * (1.0 - sumd / ((n - 1) * diag))
+    return total / n
+
+
+cdef inline int forage_bookkeeping(World* w, int i) noexcept nogil:
+    """After robot i moved: deliver and recharge in the nest, drain, collect outside.
+
+    Returns the number of items delivered.
+    """
+    cdef int delivered = 0, cx, cy
+    cdef double cell = w.arena / FOOD_GRID
+    cdef bint inside = in_nest(w, w.x[i], w.y[i])
+    if inside:
+        delivered = w.carried[i]
+        w.delivered[i] += delivered
+        w.carried[i] = 0
+        w.battery[i] = BATTERY_FULL
+    if w.battery[i] > 0:
+        w.battery[i] -= 1
+    if w.battery[i] > 0 and not inside:
+        cx = <int>(w.x[i] / cell)
+        cy = <int>(w.y[i] / cell)
+        if cx >= FOOD_GRID:
+            cx = FOOD_GRID - 1
+        if cy >= FOOD_GRID:
+            cy = FOOD_GRID - 1
+        if w.food[cy * FOOD_GRID + cx]:
+            w.food[cy * FOOD_GRID + cx] = 0
+            w.carried[i] += 1
+    return delivered
+
+
+cdef inline bint world_step(World* w, const double* actions, double* reward) noexcept nogil:
+    """Advance one step with ``actions`` (n x 4); set ``reward``; return done."""
+    cdef int i, alive = 0
+    cdef double ox, oy, oth, oc, os, left, right, r = 0.0
+    cdef const double* a
+    for i in range(w.n):
+        a = actions + 4 * i
+        wheel_steps(a[0], a[1], &left, &right)
+        ox = w.x[i]
+        oy = w.y[i]
+        oth = w.th[i]
+        oc = w.cth[i]
+        os = w.sth[i]
+        move_pose(&w.x[i], &w.y[i], &w.th[i], &w.cth[i], &w.sth[i], left, right)
+        if collides(w, i):
+            w.x[i] = ox
+            w.y[i] = oy
+            w.th[i] = oth
+            w.cth[i] = oc
+            w.sth[i] = os
+        w.red[i] = clip_action(a[2]) > 0.0
+        w.blue[i] = clip_action(a[3]) > 0.0
+        if w.task == TASK_FORAGING:
+            r += forage_bookkeeping(w, i)
+            if w.battery[i] > 0:
+                alive += 1
+    w.step += 1
+    sense_all(w)
+    if w.task == TASK_AGGREGATION:
+        if w.step >= w.maxsteps:
+            reward[0] = aggregation_fitness(w)
+            return True
+        reward[0] = 0.0
+        return False
+    reward[0] = r
+    return w.step >= w.maxsteps or alive == 0
