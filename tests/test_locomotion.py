@@ -285,3 +285,21 @@ def test_invalid_actions_are_rejected():
     with pytest.raises(ValueError):
         env.step(np.zeros(4))
     env.close()
+
+
+def test_a_short_quickstart_run_improves_the_fitness(tmp_path):
+    """quickstart.ini on 12,000 steps (of its 100,000): the fitness line rises."""
+    import environments
+    from evorobotpy3 import config, runner
+
+    exp = config.load_experiment("quickstart.ini", [environments.READY_DIR])
+    assert exp.environment == "HopperBulletEnv-v5"
+    exp = exp.with_algo({"maxmsteps": 0.012})
+    outcomes = list(runner.evolve(exp, [1], tmp_path, workers=1))
+    assert outcomes[0].status == "finished"
+    stats = np.load(tmp_path / "statS1.npy", allow_pickle=False).reshape(-1, 6)
+    steps, bestfit, bestgfit = stats[:, 0], stats[:, 1], stats[:, 2]
+    assert steps[-1] >= 12000 and len(stats) >= 5
+    # a falling Hopper scores about +24; learning shows in both best-so-far lines
+    assert bestfit[-1] > bestfit[0] + 20
+    assert bestgfit[-1] > bestgfit[0] + 10
