@@ -336,6 +336,8 @@ class PolicyTask(Task):
         path = Path(path)
         if path.suffix.lower() not in (".mp4", ".gif"):
             raise ValueError(f"video file must end in .mp4 or .gif, got '{path.name}'")
+        import gymnasium
+
         params = self._params_of(genome)
         env = _make_env(self.env_id, self.env_kwargs, render_mode="rgb_array")
         try:
@@ -343,6 +345,8 @@ class PolicyTask(Task):
             frames: list[np.ndarray] = []
             ret, n, ok = self._episode(env, seeds.test_seed(seed, 0), None, frames)
             fps = int(env.metadata.get("render_fps") or 30)
+        except gymnasium.error.DependencyNotInstalled as err:
+            raise RuntimeError(f"{self.env_id} cannot render: {err}") from None
         finally:
             env.close()
         frames = [np.asarray(f) for f in frames if f is not None]
@@ -359,11 +363,15 @@ class PolicyTask(Task):
         if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
             raise RuntimeError("no display: set DISPLAY for the GUI, or write a video "
                                "(--video run.mp4) instead")
+        import gymnasium
+
         params = self._params_of(genome)
         env = _make_env(self.env_id, self.env_kwargs, render_mode="human")
         try:
             self.net.set_params(params)
             ret, n, ok = self._episode(env, seeds.test_seed(seed, 0), None)
+        except gymnasium.error.DependencyNotInstalled as err:
+            raise RuntimeError(f"{self.env_id} cannot render: {err}") from None
         finally:
             env.close()
         return EvalResult(ret if ok else INVALID_FITNESS, n, invalid=int(not ok))

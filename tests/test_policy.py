@@ -3,13 +3,13 @@ normalisation protocol, non-finite handling, the id resolver and the .ini experi
 
 from __future__ import annotations
 
-import subprocess
-import sys
+import os
 from pathlib import Path
 
 import gymnasium
 import numpy as np
 import pytest
+from conftest import run_script
 
 from evorobotpy3 import seeds
 from evorobotpy3.net import Network
@@ -347,29 +347,51 @@ def test_resolver_maps_gymnasium_ids():
 
 # ---------------------------------------------------------------- end to end (bin/es.py)
 
-def _run_es(tmp_path: Path, ini_name: str, overrides: dict[str, str]) -> np.ndarray:
-    text = (REPO / "environments" / ini_name).read_text()
+def _ready_ini(tmp_path: Path, ini_name: str, overrides: dict[str, str]) -> Path:
+    """A copy of environments/<ini_name> with some option values replaced."""
     lines = []
-    for line in text.splitlines():
+    for line in (REPO / "environments" / ini_name).read_text().splitlines():
         key = line.split("=")[0].strip()
         lines.append(f"{key} = {overrides[key]}" if key in overrides and "=" in line else line)
     ini = tmp_path / ini_name
     ini.write_text("\n".join(lines) + "\n")
-    out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, str(REPO / "bin" / "es.py"), "-f", str(ini), "-s",
-                           "1", "-o", str(out), "-q"], capture_output=True, text=True,
-                          timeout=240, cwd=tmp_path)
+    return ini
+
+
+def _evolve(tmp_path: Path, ini: Path) -> np.ndarray:
+    proc = run_script("es.py", "-f", str(ini), "-s", "1", "-o", str(tmp_path / "out"), "-q",
+                      cwd=tmp_path, timeout=600)
     assert proc.returncode == 0, proc.stderr
-    return np.load(out / "statS1.npy").reshape(-1, 6)
+    return np.load(tmp_path / "out" / "statS1.npy").reshape(-1, 6)
 
 
 def test_cartpole_ini_improves_through_es(tmp_path):
-    stat = _run_es(tmp_path, "cartpole.ini", {"maxmsteps": "0.04"})
+    stat = _evolve(tmp_path, _ready_ini(tmp_path, "cartpole.ini", {"maxmsteps": "0.012"}))
     first_gfit, final_gfit = stat[0, 2], stat[-1, 2]
     assert final_gfit > 2 * first_gfit and final_gfit >= 100
 
 
+def test_pendulum_ini_runs_and_saved_genome_replays(tmp_path):
+    """Normalisation vectors saved with bestgS1 make -p reproduce the recorded bestgfit."""
+    ini = _ready_ini(tmp_path, "pendulum.ini", {"maxmsteps": "0.015"})
+    stat = _evolve(tmp_path, ini)
+    assert stat.shape[0] >= 2
+    saved = np.load(tmp_path / "out" / "bestgS1.npy")
+    task = PolicyTask("Pendulum-v1", {"g": "10.0"}, {"nhiddens": 20, "bias": 1,
+                                                     "normalize": 1, "pepisodes": 3})
+    assert saved.size == task.nparams + 2 * 3
+    task.close()
+    proc = run_script("es.py", "-f", str(ini), "-s", "1", "-o", str(tmp_path / "out"), "-p",
+                      "-g", "bestgS1.npy", cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    line = [x for x in proc.stdout.splitlines() if x.startswith("Post-evaluation")][-1]
+    assert float(line.split("average fitness")[1].split()[0]) == pytest.approx(stat[-1, 2],
+                                                                              abs=1e-3)
+
+
 @pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("EVOROBOTPY3_SLOW_TESTS"),
+                    reason="about 0.3 M Pendulum steps; set EVOROBOTPY3_SLOW_TESTS=1")
 def test_pendulum_ini_improves_through_es(tmp_path):
-    stat = _run_es(tmp_path, "pendulum.ini", {"maxmsteps": "0.1"})
-    assert stat[-1, 2] > stat[0, 2] + 100
+    stat = _evolve(tmp_path, _ready_ini(tmp_path, "pendulum.ini", {"maxmsteps": "0.3"}))
+    assert stat[-1, 2] > stat[0, 2] + 200
