@@ -6,9 +6,10 @@ ours-v5, and the physics floor (torques + stepSimulation only, on our env's worl
 Random actions in [-1, 1] (seed 12345), 10 episodes x 1000 steps with termination ignored
 (a reset every 1000 steps, included in the time), median of 3 runs, each on a fresh env.
 
-When the policy module exists it also times one full generation of the halfcheetah
-experiment (environments/halfcheetah.ini) with the network in the loop and reports the share
-of the time spent inside ``stepSimulation``.
+It also times one full generation of the halfcheetah experiment (environments/halfcheetah.ini,
+xNES_s, through the real generation loop, serial) and policy rollouts of 1000-step episodes,
+and reports the shares of wall time spent inside ``stepSimulation``, in the rest of our env's
+step, and outside the env (network, normalisation, strategy, bookkeeping).
 
 Usage: ``python bench/locomotion_env.py [--quick]``; the last line printed is one JSON object.
 """
@@ -95,54 +96,84 @@ def bench_envs(steps: int, episodes: int, repeats: int) -> dict[str, dict[str, f
     return results
 
 
-def bench_generation(quick: bool) -> dict[str, float | str]:
-    """One generation of environments/halfcheetah.ini with the policy, physics share."""
-    try:
-        from evorobotpy3 import config, evoalgo, policy  # noqa: F401
-    except ImportError as error:
-        return {"skipped": f"framework not available: {error}"}
-    return _time_generation(quick)
+class _Timers:
+    """Wall time spent inside stepSimulation and inside our env's step (physics included)."""
+
+    def __init__(self) -> None:
+        self.physics = 0.0
+        self.env_step = 0.0
+
+    def __enter__(self) -> _Timers:
+        self._sim, self._step = pybullet.stepSimulation, locomotion.LocomotionEnv.step
+        timers, sim, env_step = self, self._sim, self._step
+
+        def timed_sim(*args, **kwargs):
+            t0 = time.perf_counter()
+            sim(*args, **kwargs)
+            timers.physics += time.perf_counter() - t0
+
+        def timed_step(env, action):
+            t0 = time.perf_counter()
+            out = env_step(env, action)
+            timers.env_step += time.perf_counter() - t0
+            return out
+
+        pybullet.stepSimulation = timed_sim
+        locomotion.LocomotionEnv.step = timed_step
+        return self
+
+    def __exit__(self, *exc) -> None:
+        pybullet.stepSimulation = self._sim
+        locomotion.LocomotionEnv.step = self._step
 
 
-def _time_generation(quick: bool) -> dict[str, float | str]:
-    """Time one evaluation generation through the policy task; wraps stepSimulation."""
-    import environments  # noqa: F401  (registers the envs and tasks)
-    from evorobotpy3 import config
+def _shares(timers: _Timers, elapsed: float, steps: int) -> dict[str, float]:
+    return {"steps": steps, "seconds": round(elapsed, 3), "steps_per_s": round(steps / elapsed, 1),
+            "physics_share": round(timers.physics / elapsed, 3),
+            "env_python_share": round((timers.env_step - timers.physics) / elapsed, 3),
+            "outside_env_share": round(1.0 - timers.env_step / elapsed, 3)}
+
+
+def bench_generation(quick: bool) -> dict[str, object]:
+    """One generation of environments/halfcheetah.ini through the real loop (serial).
+
+    The budget is set to 1 step, so the loop runs exactly one generation: xNES_s asks 52
+    candidates, each is evaluated on 3 episodes, the best is post-evaluated on 3 episodes
+    and the strategy updates.  Early in evolution HalfCheetah-v5 episodes end after about
+    17 steps, so a second figure times policy rollouts of full 1000-step episodes (the
+    same network and normalisation on HalfCheetah-v0, which never terminates).
+    """
+    import tempfile
+
+    import environments
+    from evorobotpy3 import config, runner
     from evorobotpy3.registry import get_task_spec
 
-    ini = os.path.join(ROOT, "environments", "halfcheetah.ini")
-    experiment = config.load(ini)
-    spec = get_task_spec(experiment.environment)
-    task = spec.factory(experiment.environment, experiment.env, experiment.policy)
+    exp = config.load_experiment("halfcheetah.ini", [environments.READY_DIR])
+    result: dict[str, object] = {}
+    if not quick:
+        one_generation = exp.with_algo({"maxmsteps": 1e-6})
+        with tempfile.TemporaryDirectory() as folder, _Timers() as timers:
+            start = time.perf_counter()
+            outcome = list(runner.evolve(one_generation, [1], folder, workers=1))[0]
+            elapsed = time.perf_counter() - start
+        result["first_generation"] = _shares(timers, elapsed, outcome.summary.steps)
+    # the full id: once pybullet_envs_gymnasium is imported (above, for the peer) the short
+    # name "HalfCheetahBulletEnv-v0" would resolve to its env
+    long_name = "evorobotpy3/HalfCheetahBulletEnv-v0"
+    task = get_task_spec(long_name).factory(long_name, {}, dict(exp.policy_opts))
     genome = task.initial_genome(1)
-    n_evals = 2 * (4 + int(3 * np.log(task.nparams)))  # xNES_s: 2 lambda evaluations
-    if quick:
-        n_evals = 2
+    n_episodes = 1 if quick else 6
     rng = np.random.default_rng(0)
-    physics_time = 0.0
-    original = pybullet.stepSimulation
-
-    def timed_step(*args, **kwargs):
-        nonlocal physics_time
-        t0 = time.perf_counter()
-        original(*args, **kwargs)
-        physics_time += time.perf_counter() - t0
-
-    pybullet.stepSimulation = timed_step
-    try:
-        steps = 0
-        start = time.perf_counter()
-        for k in range(n_evals):
-            candidate = genome + 0.1 * rng.standard_normal(genome.size)
-            result = task.evaluate(candidate, seed=k, episodes=task.episodes)
-            steps += result.steps
+    with _Timers() as timers:
+        start, steps = time.perf_counter(), 0
+        for k in range(n_episodes):
+            candidate = genome + 0.05 * rng.standard_normal(genome.size)
+            steps += task.evaluate(candidate, seed=k, episodes=1).steps
         elapsed = time.perf_counter() - start
-    finally:
-        pybullet.stepSimulation = original
-        task.close()
-    return {"evaluations": n_evals, "episodes_per_eval": task.episodes, "steps": steps,
-            "seconds": round(elapsed, 3), "steps_per_s": round(steps / elapsed, 1),
-            "physics_share": round(physics_time / elapsed, 3)}
+    task.close()
+    result["long_episodes"] = _shares(timers, elapsed, steps)
+    return result
 
 
 def main() -> None:
@@ -159,7 +190,9 @@ def main() -> None:
         generation = bench_generation(args.quick)
     except Exception as error:  # the framework is young: report, do not hide the env figures
         generation = {"skipped": f"{type(error).__name__}: {error}"}
-    print("generation   " + "  ".join(f"{k}={v}" for k, v in generation.items()))
+    for name, row in generation.items():
+        print(f"{name:12s} " + ("  ".join(f"{k}={v}" for k, v in row.items())
+                                if isinstance(row, dict) else str(row)))
     print(json.dumps({"envs": envs, "generation": generation, "quick": args.quick}))
 
 
