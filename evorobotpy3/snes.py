@@ -97,8 +97,11 @@ class SNES(Strategy):
         self.directions = s
         self.asked = True
         self.seed_ids = pair_seed_ids(self.k, self.symmetric)
-        x = mirror(s) if self.symmetric else s * 1.0
-        x *= self.sigma               # in place: one allocation for k×d candidates
+        if self.symmetric:
+            x = mirror(s)
+            x *= self.sigma           # in place: one k×d allocation in all
+        else:
+            x = s * self.sigma
         x += self.theta
         return x
 
