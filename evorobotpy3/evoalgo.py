@@ -38,6 +38,8 @@ LOOP_OPTIONS: tuple[Option, ...] = (
     Option("maxmsteps", float, 1.0, "budget in millions of environment steps (every episode, "
            "post-evaluation included; one Rosenbrock evaluation is one step)",
            low=0.0, low_open=True),
+    Option("statinterval", int, 1, "record a row of statS every N generations (the last "
+           "generation is always recorded); > 1 keeps long cheap runs' files small", low=1),
     Option("saveeach", float, 5.0, "minutes of wall-clock time between saves of the run files "
            "and the checkpoint (0 = after every generation); they are also saved at the end",
            low=0.0),
@@ -122,6 +124,9 @@ class Run:
         self.bestsol = np.zeros(0)
         self.bestgsol = np.zeros(0)
         self.stat: list[np.ndarray] = []
+        #: the row of the latest generation (recorded in ``stat`` every statinterval gens)
+        self.last_row = np.zeros(6)
+        self.stat_interval = int(exp.algo_opts.get("statinterval", 1))
         self.norm_budget = 0.0
         self.norm_collected = 0
         self.invalid = 0
@@ -139,6 +144,7 @@ class Run:
             "bestfit": np.float64(self.bestfit), "bestgfit": np.float64(self.bestgfit),
             "bestsol": self.bestsol, "bestgsol": self.bestgsol,
             "stat": np.asarray(self.stat, dtype=np.float64).reshape(-1, 6),
+            "last_row": self.last_row,
             "norm_budget": np.float64(self.norm_budget),
             "norm_collected": np.int64(self.norm_collected),
             "invalid": np.int64(self.invalid), "elapsed": np.float64(elapsed),
@@ -162,6 +168,7 @@ class Run:
         self.bestsol = data["bestsol"].astype(np.float64)
         self.bestgsol = data["bestgsol"].astype(np.float64)
         self.stat = [row for row in data["stat"].astype(np.float64)]
+        self.last_row = data["last_row"].astype(np.float64)
         self.norm_budget = float(data["norm_budget"])
         self.norm_collected = int(data["norm_collected"])
         self.invalid = int(data["invalid"])
@@ -191,7 +198,7 @@ class Run:
 
     def fit_line(self) -> str:
         """The S<seed>.fit line (evorobotpy format, plus task extras)."""
-        last = self.stat[-1] if self.stat else np.zeros(6)
+        last = self.last_row
         pct = 100.0 * self.steps / self.budget
         line = (f"Seed {self.seed} ({pct:.1f}%) gen {self.gen} msteps {self.steps // 1000000} "
                 f"bestfit {self.bestfit:.2f} bestgfit {self.bestgfit:.2f} "
@@ -227,7 +234,7 @@ class Run:
             now = self.clock()
             elapsed = self.elapsed_before + now - start
             if self.progress is not None and self.evaluator.is_root:
-                last = self.stat[-1]
+                last = self.last_row
                 self.progress(Progress(self.seed, self.gen, self.steps, self.budget,
                                        self.bestfit, self.bestgfit, float(last[3]),
                                        float(last[4]), float(last[5]), elapsed, self.invalid))
@@ -236,8 +243,11 @@ class Run:
             if now - last_save >= saveeach and self.steps < self.budget:
                 self.save(elapsed, finished=False)
                 last_save = now
+        finished = self.steps >= self.budget
+        if finished and self.gen % self.stat_interval:
+            self.stat.append(self.last_row.copy())
         elapsed = self.elapsed_before + self.clock() - start
-        self.save(elapsed, finished=self.steps >= self.budget)
+        self.save(elapsed, finished=finished)
         return RunSummary(self.seed, self.gen, self.steps, self.bestfit, self.bestgfit,
                           elapsed, self.paths.folder, self.resumed)
 
@@ -289,9 +299,11 @@ class Run:
             task.update_normalization(norm_stats)
             self.evaluator.set_task_state(task.get_state())
         self.gen += 1
-        self.stat.append(np.array([self.steps, self.bestfit, self.bestgfit, bestsam,
-                                   float(np.mean(fitness)),
-                                   float(np.mean(np.abs(strategy.center)))]))
+        self.last_row = np.array([self.steps, self.bestfit, self.bestgfit, bestsam,
+                                  float(np.mean(fitness)),
+                                  float(np.mean(np.abs(strategy.center)))])
+        if self.gen % self.stat_interval == 0:
+            self.stat.append(self.last_row)
 
 
 def variant_label(algo: str, algo_opts: dict[str, Any]) -> str:

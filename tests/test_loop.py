@@ -257,3 +257,18 @@ def test_sigterm_stops_cleanly_and_resume_completes_identically(tmp_path):
     resumed = run_script("es.py", "-f", str(ini), "-o", str(part), "--resume", "-q")
     assert resumed.returncode == 0, resumed.stderr
     assert _files(part) == _files(full)
+
+
+def test_statinterval_records_every_nth_generation_and_the_last(tmp_path):
+    every = _ini(tmp_path, budget=0.001)
+    sparse = tmp_path / "sparse.ini"
+    sparse.write_text(every.read_text().replace("[ENV]", "statinterval = 7\n[ENV]"))
+    for ini, name in ((every, "a"), (sparse, "b")):
+        proc = run_script("es.py", "-f", str(ini), "-o", str(tmp_path / name), "-q")
+        assert proc.returncode == 0, proc.stderr
+    full = runfiles.load_array(tmp_path / "a" / "statS1.npy").reshape(-1, 6)
+    thin = runfiles.load_array(tmp_path / "b" / "statS1.npy").reshape(-1, 6)
+    assert full.shape[0] == 50
+    expected = np.vstack([full[6::7], full[-1:]])
+    assert np.array_equal(thin, expected)
+    assert (tmp_path / "a" / "S1.fit").read_text() == (tmp_path / "b" / "S1.fit").read_text()
