@@ -268,3 +268,24 @@ def test_rank_values_ties_nan_and_fold():
     odd, even = fold_pairs(np.array([0.4, 0.1, -0.2, 0.3]))
     np.testing.assert_allclose(odd, [0.3, -0.5])
     np.testing.assert_allclose(even, [0.5, 0.1])
+
+
+@pytest.mark.parametrize(("algo", "line", "option"), [
+    ("CMA-ES", "symmetric = 2", "symmetric"), ("xNES", "mu = 3", "mu"),
+    ("CMA-ES", "mu = 40", "mu"), ("sNES", "eta_sigma = -1", "eta_sigma"),
+])
+def test_bad_settings_exit_2_with_one_line(tmp_path, algo, line, option):
+    """Through bin/es.py: the config error path prints one line and exits with code 2."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    repo = Path(__file__).resolve().parent.parent
+    ini = tmp_path / "bad.ini"
+    ini.write_text(f"[EXP]\nenvironment = rosenbrock\nalgo = {algo}\n\n[ALGO]\nmaxmsteps = 1\n"
+                   f"{line}\n\n[ENV]\nd = 50\n")
+    done = subprocess.run([sys.executable, str(repo / "bin" / "es.py"), "-f", str(ini), "-o",
+                           str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    output = (done.stdout + done.stderr).strip().splitlines()
+    assert done.returncode == 2 and len(output) == 1, output
+    assert "[ALGO]" in output[0] and option in output[0]
