@@ -74,8 +74,11 @@ in layout order from ``numpy.random.default_rng(seed)``):
   of the LSTM weights.)
 * winit 2 uniform: ``U(−wrange, wrange)`` (evonet used an uninitialised range for LSTM).
 
-Fixes with respect to evonet: without biases evonet never reset the net inputs between
-steps (they accumulated); here they start from 0 every step.
+Fixes and deviations with respect to evonet: without biases evonet never reset the net
+inputs between steps (they accumulated); here they start from 0 every step.  The noise of
+binned actions uses ``action_noise_range`` (evonet hard-coded 0.01, the option's default).
+Binary outputs, the LSTM forget bias and the unused LSTM hidden biases are kept as evonet
+has them, so evonet genomes keep their meaning.
 """
 
 from __future__ import annotations
@@ -312,7 +315,9 @@ class Network:
         elif arch == 2:
             blk = add("all->h,out", hid, nh + no, 0, ni + nh + no)
             acts = [(slice(nh, nh + no), slice(out, out + no), self.out_type)]
-            if nh:
+            if nh and self.afunction == self.out_type:   # one call for hidden and outputs
+                acts = [(slice(0, nh + no), slice(hid, out + no), self.out_type)]
+            elif nh:
                 acts.insert(0, (slice(0, nh), slice(hid, hid + nh), self.afunction))
             stages.append(_Stage(slice(0, ni + nh + no), [blk], bias_of(hid, nh + no), acts))
         else:

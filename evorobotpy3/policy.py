@@ -233,6 +233,8 @@ class PolicyTask(Task):
     def evaluate(self, genome: np.ndarray, seed: int, episodes: int,
                  collect: bool = False) -> EvalResult:
         """Run ``episodes`` seeded episodes of ``genome`` (see the module docstring)."""
+        if episodes < 1:
+            raise ValueError("an evaluation needs at least one episode")
         self.net.set_params(genome)
         stats = ObservationStats(self.ninputs) if collect else None
         total, steps = 0.0, 0
