@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from evorobotpy3.cmaes import CMAES
 from evorobotpy3.ranking import rank_order
+
+
+@pytest.fixture(autouse=True)
+def _single_blas_thread():
+    """Tiny LAPACK calls slow down badly with BLAS threads on a shared 2-core machine."""
+    with threadpool_limits(1):
+        yield
 
 
 def tutorial_constants(d: int, mueff: float) -> dict[str, float]:

@@ -12,6 +12,7 @@ import io
 
 import numpy as np
 import pytest
+from threadpoolctl import threadpool_limits
 
 from evorobotpy3.cmaes import CMAES
 from evorobotpy3.options import ConfigError
@@ -20,6 +21,13 @@ from evorobotpy3.registry import get_strategy
 from evorobotpy3.sampling import WEIGHT_DECAY
 from evorobotpy3.snes import SNES
 from evorobotpy3.xnes import XNES
+
+
+@pytest.fixture(autouse=True)
+def _single_blas_thread():
+    """Tiny LAPACK calls slow down badly with BLAS threads on a shared 2-core machine."""
+    with threadpool_limits(1):
+        yield
 
 STRATEGIES = [CMAES, SNES, XNES]
 VARIANTS = {"": (0, 0), "_s": (1, 0), "_wd": (0, 1), "_swd": (1, 1)}

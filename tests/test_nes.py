@@ -5,10 +5,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
+from threadpoolctl import threadpool_limits
 
 from evorobotpy3.ranking import linear_table, nes_table, rank_values
 from evorobotpy3.snes import SNES
 from evorobotpy3.xnes import XNES, lowrank_expm_factors, times_lowrank_expm
+
+
+@pytest.fixture(autouse=True)
+def _single_blas_thread():
+    """Tiny LAPACK calls slow down badly with BLAS threads on a shared 2-core machine."""
+    with threadpool_limits(1):
+        yield
 
 
 @pytest.mark.parametrize(("k", "d"), [(3, 7), (6, 6), (12, 5), (1, 4)])
