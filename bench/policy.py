@@ -1,6 +1,7 @@
 """Benchmark of the policy network's forward pass and of the rollout overhead.
 
-Measures, in the same run (minimum over repeats, so other load on the machine matters less):
+Measures, in the same run, **CPU time of this process** (``time.process_time``; minimum over
+repeats), so that other jobs sharing the cores inflate the figures less than wall time would:
 
 * µs per forward of the 26-50-6 MLP (HalfCheetah: bias, normc, linear outputs, normalisation,
   clip, action noise) for one robot — ours (:class:`evorobotpy3.net.Network`) and a naive
@@ -23,6 +24,7 @@ import json
 import sys
 import time
 import timeit
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -33,8 +35,9 @@ from evorobotpy3.net import Network  # noqa: E402
 
 
 def per_call_us(fn, number: int, repeat: int) -> float:
-    """Minimum over ``repeat`` runs of the mean µs of ``number`` calls."""
-    return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
+    """Minimum over ``repeat`` runs of the mean CPU µs of ``number`` calls."""
+    return min(timeit.repeat(fn, number=number, repeat=repeat,
+                             timer=time.process_time)) / number * 1e6
 
 
 def mlp_case(number: int, repeat: int) -> dict[str, float]:
@@ -97,9 +100,11 @@ def rollout_case(steps: int, repeat: int) -> dict[str, float]:
         return {"rollout_skipped": str(err)}
     opts = dict(episodes=1, pepisodes=3, maxsteps=steps, nhiddens=50, bias=1, out_type=3,
                 winit=1, action_noise=1, normalize=1, clip=1)
-    task = PolicyTask("evorobotpy3/HalfCheetahBulletEnv-v0", {}, opts)
+    with warnings.catch_warnings():   # gymnasium: "v0 is out of date, consider v5"
+        warnings.simplefilter("ignore", DeprecationWarning)
+        task = PolicyTask("evorobotpy3/HalfCheetahBulletEnv-v0", {}, opts)
+        env = gymnasium.make("evorobotpy3/HalfCheetahBulletEnv-v0")
     genome = task.initial_genome(1) * 0.0       # (almost) zero actions, as below
-    env = gymnasium.make("evorobotpy3/HalfCheetahBulletEnv-v0")
     zero = np.zeros(env.action_space.shape, dtype=np.float32)
 
     def bare() -> int:
@@ -114,12 +119,12 @@ def rollout_case(steps: int, repeat: int) -> dict[str, float]:
 
     bare_s, policy_s, n_bare, n_policy = [], [], 0, 0
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         n_bare = bare()
-        bare_s.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
+        bare_s.append(time.process_time() - t0)
+        t0 = time.process_time()
         n_policy = task.evaluate(genome, 5, 1).steps
-        policy_s.append(time.perf_counter() - t0)
+        policy_s.append(time.process_time() - t0)
     env.close()
     task.close()
     step_us = min(bare_s) / n_bare * 1e6
@@ -134,7 +139,7 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="a few seconds (CI)")
     args = parser.parse_args()
     number, repeat = (2000, 5) if args.quick else (20000, 15)
-    result: dict[str, object] = {"quick": args.quick}
+    result: dict[str, object] = {"quick": args.quick, "timer": "process_time"}
     result.update(mlp_case(number, repeat))
     result.update(swarm_case(number, repeat))
     result.update(rollout_case(100 if args.quick else 1000, 3 if args.quick else 7))
