@@ -142,7 +142,7 @@ def main() -> None:
     result: dict[str, object] = {"quick": args.quick, "timer": "process_time"}
     result.update(mlp_case(number, repeat))
     result.update(swarm_case(number, repeat))
-    result.update(rollout_case(100 if args.quick else 1000, 3 if args.quick else 7))
+    result.update(rollout_case(300 if args.quick else 1000, 3 if args.quick else 7))
     for key, value in result.items():
         if isinstance(value, float):
             print(f"{key:24s} {value:10.2f}")
