@@ -395,3 +395,15 @@ def test_pendulum_ini_runs_and_saved_genome_replays(tmp_path):
 def test_pendulum_ini_improves_through_es(tmp_path):
     stat = _evolve(tmp_path, _ready_ini(tmp_path, "pendulum.ini", {"maxmsteps": "0.3"}))
     assert stat[-1, 2] > stat[0, 2] + 200
+
+
+@pytest.mark.parametrize("kw", [dict(architecture=1), dict(architecture=2), dict(architecture=3),
+                                dict(nbins=5, action_noise=1), dict(action_noise=2),
+                                dict(winit=2, afunction=1, out_type=4)])
+def test_every_network_kind_runs_reproducibly_on_pendulum(kw):
+    task = PolicyTask("Pendulum-v1", {}, dict(nhiddens=4, bias=1, maxsteps=30, **kw))
+    genome = task.initial_genome(6)
+    first = task.evaluate(genome, 2, 2)
+    assert first == task.evaluate(genome, 2, 2)
+    assert first.steps == 60 and np.isfinite(first.fitness) and first.invalid == 0
+    task.close()
