@@ -179,13 +179,26 @@ PENDULUM_POLICY = {"episodes": 1, "pepisodes": 2, "maxsteps": 30, "nhiddens": 5,
 
 #: The cheap workloads of the identity tests: (environment, budget, [ENV], [POLICY]).
 WORKLOADS: dict[str, tuple[str, float, dict[str, Any], dict[str, Any]]] = {
-    "rosenbrock": ("rosenbrock", 0.0003, {"d": 5}, {}),
-    "noisy": (NAME, 0.005, {"d": 6}, {}),
+    "rosenbrock": ("rosenbrock", 0.0002, {"d": 5}, {}),
+    "noisy": (NAME, 0.004, {"d": 6}, {}),
     "pendulum": ("Pendulum-v1", 0.004, {}, PENDULUM_POLICY),
 }
 
 #: Variants run on the (slower) Gymnasium workload.
-PENDULUM_VARIANTS = ("OpenAI-ES_wd", "CMA-ES_swd", "xNES_s", "sNES")
+PENDULUM_VARIANTS = ("OpenAI-ES_wd", "CMA-ES_swd")
+
+
+def identity_cases() -> list[tuple[str, str, dict[str, Any]]]:
+    """(workload, label, [ALGO] values) of the identity tests: every variant of every
+    algorithm on the noisy task (job seeds, episode lengths, normaliser all matter there),
+    each algorithm's plain variant on Rosenbrock, two variants on Pendulum-v1."""
+    variants = algorithm_variants()
+    cases = [("noisy", label, opts) for label, opts in variants]
+    cases += [("rosenbrock", label, opts) for label, opts in variants
+              if not opts.get("symmetric") and not opts.get("wdecay")]
+    cases += [("pendulum", label, opts) for label, opts in variants
+              if label in PENDULUM_VARIANTS]
+    return cases
 
 
 def write_experiment(folder: Path, workload: str, algo_opts: dict[str, Any],

@@ -33,10 +33,7 @@ from evorobotpy3.config import load_experiment  # noqa: E402
 from evorobotpy3.evaluation import EvaluationError  # noqa: E402
 
 #: (workload, label, [ALGO] values) of every identity run.
-CASES = [(w, label, opts) for w in ("rosenbrock", "noisy")
-         for label, opts in pt.algorithm_variants()]
-CASES += [("pendulum", label, opts) for label, opts in pt.algorithm_variants()
-          if label in pt.PENDULUM_VARIANTS]
+CASES = pt.identity_cases()
 FAULT_ALGO = {"algo": "CMA-ES", "symmetric": 1}
 
 
@@ -189,7 +186,7 @@ def test_cli_prints_once_and_sigterm_stops_every_rank(tmp_path):
     assert stderr.count("interrupted; continue") == 1, stderr
     resumed = subprocess.run(command + ["--resume"], capture_output=True, text=True,
                              env=_env(), timeout=300)
-    assert resumed.returncode == 0, resumed.stderr
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     assert resumed.stdout.count("Seed 1: resuming at generation") == 1, resumed.stdout
     assert resumed.stdout.count("Seed 1: finished") == 1, resumed.stdout
     assert resumed.stderr == ""

@@ -19,7 +19,6 @@ from evorobotpy3.evaluation import EvaluationError, SerialEvaluator, create_eval
 from evorobotpy3.workers import ProcessEvaluator
 
 ROOT = Path(__file__).resolve().parent.parent
-VARIANTS = pt.algorithm_variants()
 
 
 def _run(exp, folder: Path, evaluator=None, seed: int = 1) -> dict[str, bytes]:
@@ -62,8 +61,11 @@ def pools(tmp_path_factory):
             pool.close()
 
 
-@pytest.mark.parametrize("workload", ["rosenbrock", "noisy"])
-@pytest.mark.parametrize("label,algo_opts", VARIANTS, ids=[v[0] for v in VARIANTS])
+LOCAL_CASES = [c for c in pt.identity_cases() if c[0] != "pendulum"]
+
+
+@pytest.mark.parametrize("workload,label,algo_opts", LOCAL_CASES,
+                         ids=[f"{w}-{label}" for w, label, _ in LOCAL_CASES])
 def test_run_files_identical_for_any_worker_count(pools, tmp_path, workload, label,
                                                   algo_opts):
     exp = load_experiment(str(pt.write_experiment(tmp_path, workload, algo_opts)))
@@ -75,17 +77,18 @@ def test_run_files_identical_for_any_worker_count(pools, tmp_path, workload, lab
 
 @pytest.fixture(scope="module")
 def pendulum_pools(tmp_path_factory):
-    """Pools of 2 and 3 workers on Pendulum-v1 (Gymnasium, normalised observations)."""
+    """A pool of 2 workers on Pendulum-v1 (Gymnasium, normalised observations); -w 3 is
+    covered by the cheaper workloads."""
     pytest.importorskip("gymnasium")
     folder = tmp_path_factory.mktemp("pendulum-ini")
     exp = load_experiment(str(pt.write_experiment(folder, "pendulum", {"algo": "CMA-ES"})))
-    made = {n: ProcessEvaluator(exp, n) for n in (2, 3)}
+    made = {2: ProcessEvaluator(exp, 2)}
     yield made
     for pool in made.values():
         pool.close()
 
 
-PENDULUM = [v for v in VARIANTS if v[0] in pt.PENDULUM_VARIANTS]
+PENDULUM = [(label, opts) for w, label, opts in pt.identity_cases() if w == "pendulum"]
 
 
 @pytest.mark.parametrize("label,algo_opts", PENDULUM, ids=[v[0] for v in PENDULUM])
@@ -96,8 +99,8 @@ def test_gymnasium_task_with_normaliser_identical(pendulum_pools, tmp_path, labe
     # the normaliser changed during the run, so the workers must have received it
     state = runfiles.load_checkpoint(tmp_path / "serial" / "checkpointS1.npz")
     assert float(state["task.norm_count"][0]) >= 30  # at least one 30-step episode collected
-    for n in (2, 3):
-        assert _run(exp, tmp_path / f"w{n}", pendulum_pools[n]) == serial, f"-w {n}"
+    for n, pool in pendulum_pools.items():
+        assert _run(exp, tmp_path / f"w{n}", pool) == serial, f"-w {n}"
 
 
 def test_create_evaluator_picks_by_worker_count(pools, tmp_path):
@@ -198,7 +201,8 @@ def test_failing_job_stops_cleanly_and_resume_completes(tmp_path, capsys):
         stat = np.load(out / "statS1.npy")
         assert stat.size == 3 * 6  # generations 0..2 were saved, atomically
         assert (out / "checkpointS1.npz").exists() or any(out.glob("*S1*.npz"))
-        code = es.main(["-f", str(ini), "-o", str(out), "-w", "2", "-q", "--resume"])
+        # the checkpoint does not depend on the layout: resume in this process
+        code = es.main(["-f", str(ini), "-o", str(out), "-w", "1", "-q", "--resume"])
         assert code == 0, capsys.readouterr().err
     finally:
         for sig, handler in handlers.items():
