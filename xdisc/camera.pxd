@@ -97,29 +97,33 @@ cdef inline void cam_span(const double* lo, const double* hi, int n, double a, d
         cam_visible(lo, hi, n, a, b, half, &acc[CAM_S0_BLUE], &acc[CAM_S1_BLUE])
 
 
+cdef inline bint cam_in_view(double lx, double ly, double d, double radius, double cos_half,
+                             double sin_half) noexcept nogil:
+    """Whether a disc at (lx, ly) (camera frame, distance d) meets the cone |bearing| <= half.
+
+    False when its centre is outside the cone and farther than ``radius`` from the nearer
+    boundary ray (or, behind the apex, from the apex): such a robot can neither be seen nor
+    hide anything that can.  No trigonometry.
+    """
+    cdef double aly = fabs(ly), along, across
+    if lx * sin_half >= aly * cos_half:
+        return True
+    along = lx * cos_half + aly * sin_half
+    across = aly * cos_half - lx * sin_half
+    if along >= 0.0:
+        return across < radius
+    return d < radius
+
+
 cdef inline int cam_robot(double lx, double ly, double d, double bearing, double fx,
-                          double fy, bint red_on,
-                          bint blue_on, double radius, double half, double cos_half,
-                          double sin_half, double* lo, double* hi, int n,
-                          double* acc) noexcept nogil:
+                          double fy, bint red_on, bint blue_on, double radius, double half,
+                          double* lo, double* hi, int n, double* acc) noexcept nogil:
     """Perceive one robot at (lx, ly) in the camera's frame, distance d, heading (fx, fy).
 
     ``bearing`` is its bearing relative to the heading if already known (any 2 pi offset),
-    or a value above 1e8.
-
-    Adds its visible coloured widths (radians) to ``acc`` and its span to the occluders;
-    returns the new occluder count.  A disc entirely outside the field of view is skipped
-    before any trigonometry (it can neither be seen nor hide anything that can).
+    or a value above 1e8.  Adds its visible coloured widths (radians) to ``acc`` and its span
+    to the occluders; returns the new occluder count.
     """
-    cdef double aly = fabs(ly)
-    cdef double along, across
-    # outside the cone |bearing| <= half: the centre is outside and farther than R from
-    # the nearer boundary ray (or, behind the apex, farther than R from the apex)
-    if lx * sin_half < aly * cos_half:
-        along = lx * cos_half + aly * sin_half
-        across = aly * cos_half - lx * sin_half
-        if (along >= 0.0 and across >= radius) or (along < 0.0 and d >= radius):
-            return n
     cdef double s = radius / d
     if s > 1.0:
         s = 1.0

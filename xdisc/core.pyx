@@ -81,6 +81,8 @@ cdef class Simulator:
             "obs": np.zeros((n, self.ninputs)), "nb_idx": np.zeros(n * n, np.intc),
             "nb_d2": np.zeros(n * n), "nb_ang": np.zeros(n * n), "nb_count": np.zeros(n, np.intc),
             "occ_lo": np.zeros(n + 1), "occ_hi": np.zeros(n + 1),
+            "cam_idx": np.zeros(n, np.intc), "cam_d2": np.zeros(n), "cam_lx": np.zeros(n),
+            "cam_ly": np.zeros(n), "cam_ang": np.zeros(n),
         }
         b.update(build_tables())
         self._buf = b
@@ -120,6 +122,11 @@ cdef class Simulator:
         w.nb_d2 = dptr(b["nb_d2"])
         w.nb_ang = dptr(b["nb_ang"])
         w.nb_count = <int*>cnp.PyArray_DATA(b["nb_count"])
+        w.cam_idx = <int*>cnp.PyArray_DATA(b["cam_idx"])
+        w.cam_d2 = dptr(b["cam_d2"])
+        w.cam_lx = dptr(b["cam_lx"])
+        w.cam_ly = dptr(b["cam_ly"])
+        w.cam_ang = dptr(b["cam_ang"])
         w.occ_lo = dptr(b["occ_lo"])
         w.occ_hi = dptr(b["occ_hi"])
         w.ir.h_wall = dptr(b["h_wall"])

@@ -12,7 +12,7 @@ See ``xdisc/README.md`` for the decisions taken where the reference simulator ha
 from libc.math cimport M_PI, cos, fabs, sin, sqrt
 from libc.stdint cimport uint64_t
 
-from xdisc.camera cimport cam_robot
+from xdisc.camera cimport cam_in_view, cam_robot
 from xdisc.fastmath cimport fast_atan2
 from xdisc.infrared cimport IR_UNITS, IRTables, ir_accumulate
 from xdisc.rng cimport rng_range, rng_seed, rng_uniform
@@ -84,6 +84,11 @@ cdef struct World:
     double* nb_d2
     double* nb_ang                  # world bearing to the neighbour (IR range), else > 1e8
     int* nb_count
+    int* cam_idx                    # (n,) camera candidates of one robot, nearest first
+    double* cam_d2
+    double* cam_lx
+    double* cam_ly
+    double* cam_ang
     double* occ_lo                  # (n + 1,) camera occluders
     double* occ_hi
     uint64_t rng[4]
@@ -273,12 +278,12 @@ cdef inline void sense_all(World* w) noexcept nogil:
     cdef double ir_reach = 2.0 * R + w.ir.robot_range
     cdef double reach = w.cam_range if w.cam_range > ir_reach else ir_reach
     cdef double reach2 = reach * reach, ir2 = ir_reach * ir_reach, cam2 = w.cam_range * w.cam_range
-    cdef double dx, dy, d2, d, ch, sh, lx, ly, gap, tmpd, tmpa, ang
+    cdef double dx, dy, d2, d, ch, sh, lx, ly, gap, ang
     cdef double* o
     cdef int* idx
     cdef double* dd
     cdef double* aa
-    cdef int tmpi, nocc
+    cdef int nocc, nc
     for i in range(n):
         w.nb_count[i] = 0
     for i in range(n):
@@ -323,38 +328,43 @@ cdef inline void sense_all(World* w) noexcept nogil:
         for k in range(IR_UNITS):
             if o[k] > 1.0:
                 o[k] = 1.0
-        # camera: sort the neighbours nearest first (insertion sort), perceive in that order
-        for k in range(1, c):
-            tmpd = dd[k]
-            tmpi = idx[k]
-            tmpa = aa[k]
-            m = k - 1
-            while m >= 0 and dd[m] > tmpd:
-                dd[m + 1] = dd[m]
-                idx[m + 1] = idx[m]
-                aa[m + 1] = aa[m]
-                m -= 1
-            dd[m + 1] = tmpd
-            idx[m + 1] = tmpi
-            aa[m + 1] = tmpa
+        # camera: keep the neighbours in range whose disc meets the field of view, sort them
+        # nearest first (insertion sort), perceive them in that order
         ch = w.cth[i]
         sh = w.sth[i]
-        nocc = 0
+        nc = 0
         for k in range(c):
             if dd[k] >= cam2:
-                break
+                continue
             j = idx[k]
             dx = w.x[j] - w.x[i]
             dy = w.y[j] - w.y[i]
             lx = dx * ch + dy * sh
-            if lx <= -R:
-                continue
             ly = -dx * sh + dy * ch
             d = sqrt(dd[k])
-            nocc = cam_robot(lx, ly, d, aa[k] - w.th[i], w.cth[j] * ch + w.sth[j] * sh,
+            if not cam_in_view(lx, ly, d, R, w.cos_half, w.sin_half):
+                continue
+            m = nc - 1
+            while m >= 0 and w.cam_d2[m] > dd[k]:
+                w.cam_d2[m + 1] = w.cam_d2[m]
+                w.cam_idx[m + 1] = w.cam_idx[m]
+                w.cam_lx[m + 1] = w.cam_lx[m]
+                w.cam_ly[m + 1] = w.cam_ly[m]
+                w.cam_ang[m + 1] = w.cam_ang[m]
+                m -= 1
+            w.cam_d2[m + 1] = dd[k]
+            w.cam_idx[m + 1] = j
+            w.cam_lx[m + 1] = lx
+            w.cam_ly[m + 1] = ly
+            w.cam_ang[m + 1] = aa[k]
+            nc += 1
+        nocc = 0
+        for k in range(nc):
+            j = w.cam_idx[k]
+            nocc = cam_robot(w.cam_lx[k], w.cam_ly[k], sqrt(w.cam_d2[k]),
+                             w.cam_ang[k] - w.th[i], w.cth[j] * ch + w.sth[j] * sh,
                              w.sth[j] * ch - w.cth[j] * sh, w.red[j], w.blue[j], R,
-                             w.fov_half, w.cos_half, w.sin_half, w.occ_lo, w.occ_hi, nocc,
-                             o + IR_UNITS)
+                             w.fov_half, w.occ_lo, w.occ_hi, nocc, o + IR_UNITS)
         for k in range(IR_UNITS, IR_UNITS + 4):
             o[k] = o[k] / w.fov_half
         # ground: unit 0 sees dark areas (none in these arenas), unit 1 the grey nest
