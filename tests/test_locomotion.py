@@ -303,3 +303,27 @@ def test_a_short_quickstart_run_improves_the_fitness(tmp_path):
     # a falling Hopper scores about +24; learning shows in both best-so-far lines
     assert bestfit[-1] > bestfit[0] + 20
     assert bestgfit[-1] > bestgfit[0] + 10
+
+
+@pytest.mark.parametrize("name, env_id, algo, symmetric, wdecay, nparams", [
+    ("halfcheetah.ini", "HalfCheetahBulletEnv-v5", "xNES", 1, 0, 1656),
+    ("hopper.ini", "HopperBulletEnv-v5", "CMA-ES", 1, 1, 953),
+])
+def test_ready_experiments_have_the_papers_settings(name, env_id, algo, symmetric, wdecay,
+                                                    nparams):
+    import environments
+    from evorobotpy3 import config
+
+    exp = config.load_experiment(name, [environments.READY_DIR])
+    assert (exp.environment, exp.algo) == (env_id, algo)  # best variant of Table 7
+    assert exp.algo_opts["symmetric"] == symmetric and exp.algo_opts["wdecay"] == wdecay
+    assert exp.algo_opts["maxmsteps"] == 50  # 5 x 10^7 steps (Table 5)
+    policy = exp.policy_opts
+    assert (policy["episodes"], policy["maxsteps"], policy["nhiddens"], policy["nlayers"]) \
+        == (3, 1000, 50, 1)
+    assert (policy["afunction"], policy["winit"], policy["normalize"]) == (2, 0, 1)  # tanh, Xavier
+    task = exp.build_task()
+    try:
+        assert task.nparams == nparams
+    finally:
+        task.close()
