@@ -249,9 +249,12 @@ def test_episodes_are_reproducible_from_the_reset_seed(robot):
     first = trajectory(used, 5)
     trajectory(used, 6)
     again = trajectory(used, 5)
+    used.close()  # a closed env reconnects on the next reset
+    reopened = trajectory(used, 5)
     fresh = trajectory(cls(), 5)
     other = trajectory(cls(), 6)
     np.testing.assert_array_equal(first, again)
+    np.testing.assert_array_equal(first, reopened)
     np.testing.assert_array_equal(first, fresh)
     assert not np.array_equal(first[0], other[0])  # the seed sets the posture noise
     used.close()
