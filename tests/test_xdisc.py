@@ -432,3 +432,18 @@ def test_evaluate_equals_stepping_with_a_numpy_reference_network():
             break
     assert steps == 60
     assert fused[0] == pytest.approx(total, abs=1e-9)
+
+
+def test_fast_math_kernels_are_accurate():
+    from xdisc.core import fast_math
+
+    rng = np.random.default_rng(0)
+    scale = rng.choice([1e-3, 1.0, 1e3], size=(2, 20000))
+    y, x = rng.standard_normal((2, 20000)) * scale
+    t = rng.standard_normal(20000) * 4
+    atan, asin, tanh = fast_math(y, x, t)
+    assert np.abs(atan - np.arctan2(y, x)).max() < 3e-13
+    assert np.abs(asin - np.arcsin(np.clip(x, 0, 1))).max() < 3e-13
+    assert np.abs(tanh - np.tanh(t)).max() < 5e-16
+    edges = fast_math([0.0, 1.0, -1.0, 0.0], [1.0, 0.0, 0.0, -1.0], [0.0])[0]
+    assert edges == pytest.approx([0, math.pi / 2, -math.pi / 2, math.pi], abs=1e-15)

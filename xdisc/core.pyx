@@ -12,7 +12,10 @@ import numpy as np
 cimport numpy as cnp
 from libc.stdint cimport uint64_t
 
-from xdisc.network cimport NET_FEEDFORWARD, NET_FULLY_RECURRENT, Net, net_reset, net_step
+from xdisc.fastmath cimport fast_asin, fast_atan2
+from xdisc.network cimport (
+    NET_FEEDFORWARD, NET_FULLY_RECURRENT, Net, net_activate, net_reset, net_step,
+)
 from xdisc.world cimport (
     FOOD_GRID, FORAGE_NEST_RADIUS, ROBOT_RADIUS, TASK_AGGREGATION, TASK_FORAGING,
     BATTERY_FULL, World, aggregation_fitness, refresh_trig, sense_all, world_reset, world_step,
@@ -382,3 +385,30 @@ def transpose_params(sets, layout):
             off += npost * npre
             out += table.size
     return np.ascontiguousarray(bias_t), np.ascontiguousarray(wt_t)
+
+
+def fast_math(y, x, t):
+    """The C kernels on arrays, for tests: (fast_atan2(y, x), fast_asin(clip(x, 0, 1)), tanh(t))."""
+    cdef cnp.ndarray yy = np.ascontiguousarray(y, dtype=np.float64).ravel()
+    cdef cnp.ndarray xx = np.ascontiguousarray(x, dtype=np.float64).ravel()
+    cdef cnp.ndarray tt = np.ascontiguousarray(t, dtype=np.float64).ravel()
+    if yy.shape[0] != xx.shape[0]:
+        raise ValueError("y and x must have the same size")
+    out_atan = np.empty(yy.shape[0])
+    out_asin = np.empty(yy.shape[0])
+    out_tanh = np.empty(tt.shape[0])
+    cdef double* py = dptr(yy)
+    cdef double* px = dptr(xx)
+    cdef double* pt = dptr(tt)
+    cdef double* oa = dptr(out_atan)
+    cdef double* os = dptr(out_asin)
+    cdef double* ot = dptr(out_tanh)
+    cdef Py_ssize_t k
+    cdef double s
+    for k in range(yy.shape[0]):
+        oa[k] = fast_atan2(py[k], px[k])
+        s = min(max(px[k], 0.0), 1.0)
+        os[k] = fast_asin(s)
+    for k in range(tt.shape[0]):
+        ot[k] = net_activate(pt[k], 2)
+    return out_atan, out_asin, out_tanh
