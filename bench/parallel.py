@@ -2,21 +2,26 @@
 
 1. Speed-up on a generation-heavy workload per task family (the genomes of generation 0
    of a CMA-ES run around the initial genome, their real job seeds): time of one batch
-   with ``-w 2`` over ``-w 1`` (serial, the baseline, in this process), and with
-   ``mpiexec -n 2`` over the same serial time.  Families: HalfCheetah (PyBullet, the
-   ready ``halfcheetah.ini``) and a swarm task when ``environments/swarm.py`` exists.
-   The batches' results are checked to be identical to the serial ones.
+   with 2 local workers over 1 local worker, and with ``mpiexec -n 2`` over
+   ``mpiexec -n 1`` (the serial evaluator in a launched process).  The baselines are
+   separate processes on purpose: workers and MPI ranks each run in their own session,
+   and with the kernel's per-session fair share (autogroup) a baseline in this process
+   would get a different share of a busy machine.  The in-process serial time and its
+   ratio are reported too.  Families: HalfCheetah (PyBullet, the ready
+   ``halfcheetah.ini``) and the swarm (``aggregation.ini``) when it is installed.  The
+   batches' fitnesses are checked to be identical in every layout.
 2. Overhead: a task whose evaluation costs nothing (defined here), genomes of d = 1656
    (HalfCheetah's network), λ = 26 and 2λ = 52 rows: milliseconds per generation of the
    evaluator itself, for 2 local workers and 2 MPI ranks; a linear fit a + b·λ then says
    what 64 and 1,024 workers would cost (see ``implications`` in the JSON).
 
 BLAS is single-threaded everywhere (set before numpy is imported) so that the serial
-baseline and every worker do the same work.  Times are the minimum over repeats (the
-machine is shared).  The last line printed is one JSON object with every figure.
+baseline and every worker do the same work.  Times are the minimum over repeats, serial
+and ``-w 2`` batches alternating (the machine is shared: ``load_average_1min`` in the
+JSON says how busy it was).  The last line printed is one JSON object with every figure.
 
     python bench/parallel.py            # λ = 26 rows, 3 episodes each (minutes)
-    python bench/parallel.py --quick    # a few rows, 1 episode (seconds; CI)
+    python bench/parallel.py --quick    # HalfCheetah only, 6 rows, 1 episode (CI)
 """
 
 from __future__ import annotations
@@ -110,7 +115,8 @@ def batch(exp: Experiment, task: Task, rows: int) -> tuple[np.ndarray, list[int]
 
 def time_batch(evaluator: Evaluator, genomes: np.ndarray, job_seeds: list[int],
                episodes: int, repeats: int, barrier: Any = None) -> tuple[float, list[float]]:
-    """Minimum seconds of one evaluate() over ``repeats`` (after one warm-up call)."""
+    """Minimum seconds of one evaluate() over ``repeats`` (after one warm-up call), and the
+    fitnesses."""
     results = evaluator.evaluate(genomes, job_seeds, episodes)
     best = math.inf
     for _ in range(repeats):
@@ -144,37 +150,40 @@ def overhead_ms(evaluator: Evaluator, rows: int, repeats: int, barrier: Any = No
 
 # ---------------------------------------------------------------------- MPI side
 def mpi_child(args: argparse.Namespace) -> None:
-    """Run under mpiexec: time the same batches with the MPI evaluator; rank 0 reports."""
+    """Run under mpiexec: time the batches with the MPI evaluator (the serial evaluator
+    under ``mpiexec -n 1``); rank 0 reports."""
     from evorobotpy3.mpi import MPIEvaluator, world_comm
 
     comm = world_comm()
-    if comm is None:
-        raise SystemExit("--mpi-child must run under mpiexec with at least 2 processes")
+    barrier = comm.Barrier if comm is not None else None
     folder = Path(args.mpi_child)
-    report: dict[str, Any] = {"ranks": comm.Get_size()}
+    report: dict[str, Any] = {"ranks": comm.Get_size() if comm is not None else 1}
     for name in args.families:
         exp = workload(name, args.quick, folder)
         task = exp.build_task()
         genomes, job_seeds = batch(exp, task, args.rows)
-        seconds, fitness = time_batch(MPIEvaluator(task, comm), genomes, job_seeds,
-                                      task.episodes, args.repeats, comm.Barrier)
+        evaluator = MPIEvaluator(task, comm) if comm is not None else SerialEvaluator(task)
+        seconds, fitness = time_batch(evaluator, genomes, job_seeds, task.episodes,
+                                      args.repeats, barrier)
         report[name] = {"seconds": seconds, "fitness": fitness}
         task.close()
-    zero = MPIEvaluator(ZeroTask(), comm)
-    report["overhead_ms"] = {str(n): overhead_ms(zero, n, args.overhead_repeats, comm.Barrier)
-                             for n in OVERHEAD_ROWS}
-    if comm.Get_rank() == 0:
+    if comm is not None:
+        zero = MPIEvaluator(ZeroTask(), comm)
+        report["overhead_ms"] = {str(n): overhead_ms(zero, n, args.overhead_repeats, barrier)
+                                 for n in OVERHEAD_ROWS}
+    if comm is None or comm.Get_rank() == 0:
         print(json.dumps(report), flush=True)
 
 
-def run_mpi(args: argparse.Namespace, families: list[str], folder: Path) -> dict[str, Any]:
-    """Launch this file under ``mpiexec -n 2``; its JSON report (or why there is none)."""
+def run_mpi(args: argparse.Namespace, ranks: int, families: list[str],
+            folder: Path) -> dict[str, Any]:
+    """Launch this file under ``mpiexec -n ranks``; its JSON report (or why there is none)."""
     mpiexec = Path(sys.executable).parent / "mpiexec"
     mpiexec_path = str(mpiexec) if mpiexec.exists() else shutil.which("mpiexec")
     if mpiexec_path is None:
         return {"error": "mpiexec not found"}
-    command = [mpiexec_path, "-n", "2", sys.executable, __file__, "--mpi-child", str(folder),
-               "--rows", str(args.rows), "--repeats", str(args.repeats),
+    command = [mpiexec_path, "-n", str(ranks), sys.executable, __file__, "--mpi-child",
+               str(folder), "--rows", str(args.rows), "--repeats", str(args.repeats),
                "--overhead-repeats", str(args.overhead_repeats), "--families", *families]
     if args.quick:
         command.append("--quick")
@@ -222,14 +231,14 @@ def main() -> None:
     args = parser.parse_args()
     args.rows = args.rows or (6 if args.quick else 26)
     args.repeats = args.repeats or (2 if args.quick else 3)
-    args.overhead_repeats = args.overhead_repeats or (30 if args.quick else 200)
+    args.overhead_repeats = args.overhead_repeats or (20 if args.quick else 200)
     if args.mpi_child:
         mpi_child(args)
         return
 
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        wanted = args.families or ["halfcheetah", "swarm"]
+        wanted = args.families or (["halfcheetah"] if args.quick else ["halfcheetah", "swarm"])
         report: dict[str, Any] = {"bench": "parallel", "quick": args.quick, "rows": args.rows,
                                   "cpus": os.cpu_count(),
                                   "load_average_1min": round(os.getloadavg()[0], 2)}
@@ -242,41 +251,47 @@ def main() -> None:
             families.append(name)
             task = exp.build_task()
             genomes, job_seeds = batch(exp, task, args.rows)
-            serial, fitness = time_batch(SerialEvaluator(task), genomes, job_seeds,
-                                         task.episodes, args.repeats)
-            with ProcessEvaluator(exp, 2) as pool:
-                pooled, pooled_fitness = time_batch(pool, genomes, job_seeds, task.episodes,
-                                                    args.repeats)
+            times = {"serial_s": math.inf, "w1_s": math.inf, "w2_s": math.inf}
+            fitness: dict[str, list[float]] = {}
+            with ProcessEvaluator(exp, 1) as one, ProcessEvaluator(exp, 2) as two:
+                evaluators = {"serial_s": SerialEvaluator(task), "w1_s": one, "w2_s": two}
+                for _ in range(args.repeats):  # alternate, so all see the same load
+                    for key, evaluator in evaluators.items():
+                        seconds, fitness[key] = time_batch(evaluator, genomes, job_seeds,
+                                                           task.episodes, 1)
+                        times[key] = min(times[key], seconds)
             task.close()
-            report[name] = {"serial_s": round(serial, 4), "w2_s": round(pooled, 4),
-                            "speedup_w2": round(serial / pooled, 3),
-                            "identical_w2": pooled_fitness == fitness,
-                            "_fitness": fitness}
+            entry: dict[str, Any] = {k: round(v, 4) for k, v in times.items()}
+            entry["speedup_w2_over_w1"] = round(times["w1_s"] / times["w2_s"], 3)
+            entry["speedup_w2_over_serial"] = round(times["serial_s"] / times["w2_s"], 3)
+            entry["identical_w1_w2"] = fitness["w1_s"] == fitness["serial_s"] == fitness["w2_s"]
+            entry["_fitness"] = fitness["serial_s"]
+            report[name] = entry
         zero_exp = workload("zero", args.quick, folder)
-        serial_zero = SerialEvaluator(ZeroTask())
-        local = {str(n): overhead_ms(serial_zero, n, args.overhead_repeats)
-                 for n in OVERHEAD_ROWS}
         with ProcessEvaluator(zero_exp, 2) as pool:
             pooled = {str(n): overhead_ms(pool, n, args.overhead_repeats)
                       for n in OVERHEAD_ROWS}
-        mpi = run_mpi(args, families, folder)
+        mpi1 = run_mpi(args, 1, families, folder)
+        mpi2 = run_mpi(args, 2, families, folder)
         for name in families:
             entry = report[name]
-            fitness = entry.pop("_fitness")
-            if "error" not in mpi:
-                entry["mpi2_s"] = round(mpi[name]["seconds"], 4)
-                entry["speedup_mpi2"] = round(entry["serial_s"] / mpi[name]["seconds"], 3)
-                entry["identical_mpi2"] = mpi[name]["fitness"] == fitness
+            reference = entry.pop("_fitness")
+            if "error" not in mpi1 and "error" not in mpi2:
+                entry["mpi1_s"] = round(mpi1[name]["seconds"], 4)
+                entry["mpi2_s"] = round(mpi2[name]["seconds"], 4)
+                entry["speedup_mpi2_over_mpi1"] = round(
+                    mpi1[name]["seconds"] / mpi2[name]["seconds"], 3)
+                entry["identical_mpi"] = (mpi1[name]["fitness"] == reference
+                                          == mpi2[name]["fitness"])
         report["overhead_ms_per_generation"] = {
-            "serial": {k: round(v, 4) for k, v in local.items()},
             "w2": {k: round(v, 4) for k, v in pooled.items()},
-            "mpi2": ({k: round(v, 4) for k, v in mpi["overhead_ms"].items()}
-                     if "error" not in mpi else mpi["error"]),
+            "mpi2": ({k: round(v, 4) for k, v in mpi2["overhead_ms"].items()}
+                     if "error" not in mpi2 else mpi2["error"]),
         }
         report["implications"] = implications(
-            pooled, mpi["overhead_ms"] if "error" not in mpi else None)
-        speedups = [report[n][k] for n in families for k in ("speedup_w2", "speedup_mpi2")
-                    if k in report[n]]
+            pooled, mpi2["overhead_ms"] if "error" not in mpi2 else None)
+        speedups = [report[n][k] for n in families
+                    for k in ("speedup_w2_over_w1", "speedup_mpi2_over_mpi1") if k in report[n]]
         report["target_speedup"] = 1.8
         report["min_speedup"] = min(speedups) if speedups else None
         print(json.dumps(report))

@@ -5,8 +5,10 @@ and multi-threaded BLAS do not survive ``fork``); it builds its own task from th
 (pickled) :class:`~evorobotpy3.config.Experiment` and then serves jobs over a pipe.  BLAS
 is limited to one thread in the workers: the thread variables are set in the environment
 the worker starts with, before it imports numpy, and threadpoolctl caps whatever BLAS is
-loaded anyway.  The parent keeps one job in flight per worker and hands the next one to
-whichever worker finishes first (episode lengths vary from tens of steps to a thousand).
+loaded anyway.  The parent hands the next job to whichever worker finishes first (episode
+lengths vary from tens of steps to a thousand); while many jobs remain, a second job
+already waits in each worker's pipe, so that workers do not idle while the parent wakes
+up on a busy machine.
 
 Messages (pickled, between our own processes only):
 
@@ -16,7 +18,7 @@ Messages (pickled, between our own processes only):
   traceback)``, ``("broken", summary, traceback)`` when the task cannot be built.
 
 A worker that dies (killed, a segfault in a native library) is noticed through its process
-sentinel or a closed pipe; it is replaced and its in-flight job goes back to the queue –
+sentinel or a closed pipe; it is replaced and its in-flight jobs go back to the queue –
 same genome and job seed, so the same numbers.  A job that raises ends the batch with an
 :class:`~evorobotpy3.evaluation.EvaluationError` carrying the worker's message.
 """
@@ -42,7 +44,7 @@ from .task import EvalResult
 if TYPE_CHECKING:
     from .config import Experiment
 
-__all__ = ["MAX_DEATHS_PER_JOB", "ProcessEvaluator", "SINGLE_THREAD_ENV"]
+__all__ = ["MAX_DEATHS_PER_JOB", "PREFETCH", "ProcessEvaluator", "SINGLE_THREAD_ENV"]
 
 #: Environment of a worker at start: one BLAS/OpenMP thread each.
 SINGLE_THREAD_ENV = {name: "1" for name in (
@@ -52,6 +54,9 @@ SINGLE_THREAD_ENV = {name: "1" for name in (
 #: A job that has killed this many workers is not tried again (the run stops with an error).
 MAX_DEATHS_PER_JOB = 3
 
+#: Jobs in flight per worker while the queue is long (the next one waits in its pipe).
+PREFETCH = 2
+
 #: Seconds a stopping worker may take before it is killed.
 _STOP_GRACE = 2.0
 
@@ -60,8 +65,12 @@ _STOP_GRACE = 2.0
 def _worker_main(conn: mpc.Connection, exp: Experiment, preload: Sequence[str]) -> None:
     """Body of a worker process: import the task modules the parent had registered (they
     may register Gymnasium ids too), build the task, then serve jobs until told to stop."""
-    # Ctrl-C and a batch system's SIGTERM reach the whole process group: the parent
-    # decides when to stop (after the current generation) and then stops its workers.
+    # Own session, as MPI launchers give their ranks: with the kernel's per-session fair
+    # share (autogroup) N workers then get N shares of a busy machine, not one between
+    # them.  Ctrl-C and a batch system's SIGTERM may still reach us: the parent decides
+    # when to stop (after the current generation) and then stops its workers.
+    with contextlib.suppress(OSError):
+        os.setsid()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     try:
@@ -91,10 +100,14 @@ def _worker_main(conn: mpc.Connection, exp: Experiment, preload: Sequence[str]) 
                 try:
                     result = task.evaluate(genome, seed, episodes, collect)
                 except Exception as err:
-                    conn.send(("error", key, f"{type(err).__name__}: {err}",
-                               traceback.format_exc()))
+                    reply: tuple = ("error", key, f"{type(err).__name__}: {err}",
+                                    traceback.format_exc())
                 else:
-                    conn.send(("done", key, result))
+                    reply = ("done", key, result)
+                try:
+                    conn.send(reply)
+                except OSError:  # the parent is gone
+                    return
             elif kind == "state":
                 task.set_state(message[1])
             elif kind == "stop":
@@ -152,7 +165,7 @@ class _Worker:
         self.conn = conn
         self.ready = False
         self.state_version = -1
-        #: key -> row of the job being evaluated (at most one)
+        #: key -> row of the jobs sent and not yet answered (at most PREFETCH)
         self.inflight: dict[tuple[int, int], int] = {}
 
 
@@ -231,11 +244,15 @@ class ProcessEvaluator(Evaluator):
         remaining = n
         while remaining:
             for w in self._workers:
-                if w.ready and not w.inflight and pending:
+                # a second job waits in the worker's pipe while many remain, so a worker
+                # never idles while the parent wakes up; near the end, one at a time
+                depth = PREFETCH if len(pending) > len(self._workers) else 1
+                while w.ready and len(w.inflight) < depth and pending:
                     k = pending.popleft()
                     if not self._send_job(w, (batch, k), genomes[k], int(seeds[k]), episodes,
                                           bool(flags[k])):
                         pending.appendleft(k)
+                        break
             waitables: dict[Any, _Worker] = {}
             for w in self._workers:
                 if not w.conn.closed:

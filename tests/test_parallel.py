@@ -162,7 +162,7 @@ def test_dead_worker_is_replaced_and_run_unchanged(pools, tmp_path, n):
     assert pool.replaced == 1 and len(set(pool.worker_pids()) - set(pids)) == 1
     assert len(notices) == 1
     assert re.fullmatch(rf"worker [1-{n}] died \(killed by {reason}\), replaced; "
-                        r"1 candidate re-evaluated", notices[0]), notices
+                        r"[12] candidates? re-evaluated", notices[0]), notices
 
 
 def test_job_that_kills_every_worker_is_given_up(tmp_path):
