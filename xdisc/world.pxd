@@ -360,6 +360,8 @@ cdef inline void sense_all(World* w) noexcept nogil:
             nc += 1
         nocc = 0
         for k in range(nc):
+            if nocc == 1 and w.occ_lo[0] <= -w.fov_half and w.occ_hi[0] >= w.fov_half:
+                break                       # the whole field is covered by nearer robots
             j = w.cam_idx[k]
             nocc = cam_robot(w.cam_lx[k], w.cam_ly[k], sqrt(w.cam_d2[k]),
                              w.cam_ang[k] - w.th[i], w.cth[j] * ch + w.sth[j] * sh,
