@@ -81,6 +81,11 @@ class SwarmTask(Task):
                                  nest_bonus=float(env["nestbonus"]), kdist=float(env["kdist"]))
         except ValueError as err:
             raise ConfigError(str(err), section="ENV") from None
+        try:
+            self.sim.reset(0)          # fails early if the swarm cannot be placed at all
+        except RuntimeError as err:
+            raise ConfigError(f"{err} (too many robots for the arena)", section="POLICY",
+                              option="nrobots") from None
         self.net = self._numpy_net()
         self.nparams = self.net.nparams
         self._noutputs = NOUTPUTS

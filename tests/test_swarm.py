@@ -106,6 +106,9 @@ def test_env_options_reach_the_simulator():
     assert task.sim.fov == 120.0 and task.sim.nest_bonus == 0.0 and task.sim.kdist == 2.0
     with pytest.raises(ConfigError):
         SwarmTask("aggregation", {"arena": 1000.0}, PAPER)
+    with pytest.raises(ConfigError) as err:
+        SwarmTask("aggregation", {"arena": 2500.0}, dict(PAPER, nrobots=400))
+    assert err.value.option == "nrobots"
 
 
 def test_gymnasium_environments():
