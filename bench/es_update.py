@@ -101,7 +101,7 @@ def main() -> None:
                 for n, (w, c) in (("pycma", _time_pycma(d, lam, gens)),
                                   ("cmaes", _time_ours(CMAES, d, gens)),
                                   ("xnes", _time_ours(XNES, d, max(5, min(gens, 20)))),
-                                  ("snes", _time_ours(SNES, d, 50))):
+                                  ("snes", _time_ours(SNES, d, 200))):
                     wall[n].append(w)
                     cpu[n].append(c)
             row = {"lambda": lam, "generations": gens, "repeats": reps}
