@@ -5,6 +5,8 @@ ours-v0 and peer-v0 (the same physics, observation and reward: the fair comparis
 ours-v5, and the physics floor (torques + stepSimulation only, on our env's world).
 Random actions in [-1, 1] (seed 12345), 10 episodes x 1000 steps with termination ignored
 (a reset every 1000 steps, included in the time), median of 3 runs, each on a fresh env.
+``ours_v5_episodic`` instead resets (timed) on every termination, as evolution does: early
+in evolution HalfCheetah-v5 episodes last about 17 steps, so the reset cost shows there.
 
 It also times one full generation of the halfcheetah experiment (environments/halfcheetah.ini,
 xNES_s, through the real generation loop, serial) and policy rollouts of 1000-step episodes,
@@ -44,8 +46,13 @@ def _peer_classes() -> dict[str, type]:
     return {"HalfCheetah": HalfCheetahBulletEnv, "Hopper": HopperBulletEnv}
 
 
-def steps_per_second(make_env, actions: np.ndarray, episodes: int, physics_only: bool) -> float:
-    """Wall-clock steps/s of ``episodes`` x len(actions) steps on a fresh env."""
+def steps_per_second(make_env, actions: np.ndarray, episodes: int, physics_only: bool,
+                     episodic: bool = False) -> float:
+    """Wall-clock steps/s of ``episodes`` x len(actions) steps on a fresh env.
+
+    ``episodic``: reset (timed) whenever the env terminates, as evolution does; otherwise
+    termination is ignored and the physics keeps going.
+    """
     env = make_env()
     env.reset(seed=0)
     step = env.step
@@ -60,10 +67,17 @@ def steps_per_second(make_env, actions: np.ndarray, episodes: int, physics_only:
             pybullet.stepSimulation(physicsClientId=cid)
 
     start = time.perf_counter()
+    resets = 0
     for episode in range(episodes):
         env.reset(seed=episode)
-        for a in actions:
-            step(a)
+        if episodic:
+            for a in actions:
+                if step(a)[2]:
+                    resets += 1
+                    env.reset(seed=10000 + resets)
+        else:
+            for a in actions:
+                step(a)
     elapsed = time.perf_counter() - start
     env.close()
     return episodes * len(actions) / elapsed
@@ -80,14 +94,15 @@ def bench_envs(steps: int, episodes: int, repeats: int) -> dict[str, dict[str, f
     for robot, (ours_v0, ours_v5) in robots.items():
         actions = np.random.default_rng(12345).uniform(
             -1, 1, (steps, ours_v0.model.act_dim)).astype(np.float32)
-        impls = {"ours_v0": (ours_v0, False), "ours_v5": (ours_v5, False),
-                 "physics": (ours_v0, True)}
+        impls = {"ours_v0": (ours_v0, False, False), "ours_v5": (ours_v5, False, False),
+                 "ours_v5_episodic": (ours_v5, False, True), "physics": (ours_v0, True, False)}
         if robot in peers:
-            impls["peer_v0"] = (peers[robot], False)
+            impls["peer_v0"] = (peers[robot], False, False)
         runs: dict[str, list[float]] = {name: [] for name in impls}
         for _ in range(repeats):
-            for name, (cls, physics_only) in impls.items():
-                runs[name].append(steps_per_second(cls, actions, episodes, physics_only))
+            for name, (cls, physics_only, episodic) in impls.items():
+                runs[name].append(steps_per_second(cls, actions, episodes, physics_only,
+                                                   episodic))
         row = {name: round(statistics.median(values), 1) for name, values in runs.items()}
         if "peer_v0" in row:
             row["ratio_v0"] = round(row["ours_v0"] / row["peer_v0"], 3)
