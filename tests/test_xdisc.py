@@ -447,3 +447,55 @@ def test_fast_math_kernels_are_accurate():
     assert np.abs(tanh - np.tanh(t)).max() < 5e-16
     edges = fast_math([0.0, 1.0, -1.0, 0.0], [1.0, 0.0, 0.0, -1.0], [0.0])[0]
     assert edges == pytest.approx([0, math.pi / 2, -math.pi / 2, math.pi], abs=1e-15)
+
+
+def ray_cast_camera(poses, red, blue, fov_deg, cam_range=1000.0, nrays=40001):
+    """Brute-force camera of robot 0: cast rays, colour each by the nearest disc it hits."""
+    poses = np.asarray(poses, dtype=float)
+    half = math.radians(fov_deg) / 2
+    phi = np.linspace(-half, half, nrays)
+    step = phi[1] - phi[0]
+    c, th = poses[0, :2], poses[0, 2]
+    u = np.stack([np.cos(th + phi), np.sin(th + phi)], axis=1)
+    best = np.full(nrays, np.inf)
+    colour = np.zeros(nrays, dtype=int)          # 0 none, 1 red, 2 blue
+    for j in range(1, len(poses)):
+        rel = poses[j, :2] - c
+        if np.hypot(*rel) >= cam_range:
+            continue
+        b = u @ rel
+        disc = b * b - (rel @ rel - R * R)
+        t = np.where(disc >= 0, b - np.sqrt(np.maximum(disc, 0)), np.inf)
+        t = np.where(t > 0, t, np.inf)
+        hit = t < best
+        q = c + np.where(np.isfinite(t), t, 0.0)[:, None] * u
+        front = (q - poses[j, :2]) @ np.array([math.cos(poses[j, 2]), math.sin(poses[j, 2])]) > 0
+        col = np.where(front, 1 if red[j] else 0, 2 if blue[j] else 0)
+        best = np.where(hit, t, best)
+        colour = np.where(hit, col, colour)
+    right, left = phi < 0, phi >= 0
+    return np.array([(colour[right] == 1).sum(), (colour[right] == 2).sum(),
+                     (colour[left] == 1).sum(), (colour[left] == 2).sum()]) * step / half
+
+
+def test_camera_matches_a_brute_force_ray_caster():
+    rng = np.random.default_rng(5)
+    seen = 0
+    for trial in range(12):
+        n = 7
+        poses = [[2500.0, 2500.0, rng.uniform(0, 2 * math.pi)]]
+        while len(poses) < n:                     # robots in front, not overlapping
+            d = rng.uniform(2 * R + 5, 1100)
+            b = poses[0][2] + rng.uniform(-1.2, 1.2)
+            p = [2500 + d * math.cos(b), 2500 + d * math.sin(b), rng.uniform(0, 2 * math.pi)]
+            if all(math.hypot(p[0] - q[0], p[1] - q[1]) > 2 * R + 2 for q in poses):
+                poses.append(p)
+        red, blue = rng.random(n) < 0.6, rng.random(n) < 0.6
+        fov = [90.0, 120.0, 60.0][trial % 3]
+        s = Simulator("aggregation", nrobots=n, fov=fov)
+        s.set_nest(500, 500)
+        got = place(s, poses, red, blue)[0, 8:12]
+        expected = ray_cast_camera(poses, red, blue, fov)
+        assert got == pytest.approx(expected, abs=5e-4), trial
+        seen += expected.sum() > 0.05
+    assert seen >= 10                             # the scenes do show coloured robots
