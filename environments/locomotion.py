@@ -55,6 +55,11 @@ passes them to ``gymnasium.make``):
 
 ``reset(options=...)`` accepts and ignores options.  ``info`` holds ``progress`` (the
 centroid speed of the step, in m/s) and ``joints_at_limit``.
+
+Note: ``gymnasium.make`` warns that a ``-v0`` id "is out of date" because a ``-v5`` of the same
+name exists; the two are different tasks, not versions, so the warning can be ignored.  The
+short v0 names are also registered by pybullet-envs-gymnasium when that package is imported;
+the full ``evorobotpy3/...`` id is then unambiguous.
 """
 
 from __future__ import annotations
@@ -390,7 +395,7 @@ class LocomotionEnv(gymnasium.Env):
         if self._client < 0:
             return np.full((self.render_height, self.render_width, 3), 255, dtype=np.uint8)
         cid = self._client
-        x, _, z = self._torso_xyz
+        x = self._torso_xyz[0]
         view = pybullet.computeViewMatrixFromYawPitchRoll(
             cameraTargetPosition=[x, 0.0, self.model.camera_height],
             distance=self.model.camera_distance, yaw=0.0, pitch=-10.0, roll=0.0,
