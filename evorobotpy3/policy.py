@@ -5,8 +5,8 @@
 * :class:`PolicyTask` — the :class:`~evorobotpy3.task.Task` of any Gymnasium environment
   with a Box observation space and a Box or Discrete action space.
 * :func:`register` — makes every id Gymnasium knows usable as ``environment = …``: the name
-  itself (``CartPole-v1``) or, failing that, ``evorobotpy3/<name>`` (the framework's own
-  environments, e.g. ``HalfCheetahBulletEnv-v5``).
+  ``evorobotpy3/<name>`` (the framework's own environments, e.g.
+  ``HalfCheetahBulletEnv-v5``), or else the name itself (``CartPole-v1``).
 
 **Rollout** of ``evaluate(genome, seed, episodes, collect)``: episode ``e`` uses
 ``s_e = seeds.episode_seed(seed, e)`` for ``env.reset(seed=s_e)`` and
@@ -387,10 +387,15 @@ class PolicyTask(Task):
 
 # --------------------------------------------------------------------- registration
 def resolve_gymnasium_id(name: str) -> str | None:
-    """The Gymnasium id for ``environment = name``: ``name`` or ``evorobotpy3/name``."""
+    """The Gymnasium id for ``environment = name``: ``evorobotpy3/name``, else ``name``.
+
+    Our own namespace comes first, so ``HalfCheetahBulletEnv-v0`` means our environment even
+    when another package registered an id of the same bare name.
+    """
     import gymnasium
 
-    for candidate in (name, f"{NAMESPACE}/{name}"):
+    candidates = (name,) if "/" in name else (f"{NAMESPACE}/{name}", name)
+    for candidate in candidates:
         try:
             gymnasium.spec(candidate)
         except gymnasium.error.Error:
