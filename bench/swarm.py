@@ -9,10 +9,10 @@ N(0,1) / Xavier; target >= 3x: 250,000 and 100,000 with N(0,1)) and (b) a baseli
 the same run: the same simulator stepped from Python through its step API with the numpy
 network of evorobotpy3.net (what a pure-Python controller loop costs).
 
-The machine is shared, so every figure is the best (minimum time) of several repeats, in CPU
+The machine is shared, so every episode is timed several times and its minimum kept, in CPU
 time of this process (``time.process_time``; wall-clock figures are reported too).
 
-    python bench/swarm.py            # full: 20 x 1000 steps per measurement, 3 repeats
+    python bench/swarm.py            # full: 20 x 1000 steps per measurement, 5 repeats
     python bench/swarm.py --quick    # 2 x 250 steps, 2 repeats (a few seconds; CI)
 """
 
@@ -64,34 +64,45 @@ def best_time(run, repeats: int) -> tuple[float, float, int]:
 
 def fused_rate(task: str, kind: str, nrobots: int, episodes: int, maxsteps: int,
                repeats: int) -> dict[str, float]:
+    """Fused evaluation of ``episodes`` episodes (seeds 1..episodes).
+
+    Each episode is timed ``repeats`` times and its minimum kept; the rate is the total
+    steps over the sum of these minima (the machine is shared: a minimum per short piece
+    filters other processes out better than a minimum over long runs).
+    """
     sim = Simulator(task, nrobots=nrobots, maxsteps=maxsteps)
     params = params_of(task, kind, nrobots)
-    seeds = list(range(1, episodes + 1))
-    cpu, wall, steps = best_time(lambda: sim.evaluate(params, seeds)[1], repeats)
+    cpu = wall = 0.0
+    steps = 0
+    for seed in range(1, episodes + 1):
+        c, w, n = best_time(lambda s=seed: sim.evaluate(params, [s])[1], repeats)
+        cpu, wall, steps = cpu + c, wall + w, steps + n
     return {"steps": steps, "env_steps_per_s": steps / cpu, "env_steps_per_s_wall": steps / wall,
             "robot_steps_per_s": steps * nrobots / cpu}
 
 
 def python_loop_rate(task: str, kind: str, episodes: int, maxsteps: int,
                      repeats: int) -> float:
-    """Baseline: the step API driven from Python by the numpy network."""
+    """Baseline: the step API driven from Python by the numpy network (same timing rule)."""
     sim = Simulator(task, nrobots=10, maxsteps=maxsteps)
     net = network(task, 10)
     net.set_params(params_of(task, kind))
 
-    def run() -> int:
+    def run(seed: int) -> int:
+        obs = sim.reset(seed)
+        net.reset(10)
         steps = 0
-        for e in range(episodes):
-            obs = sim.reset(e + 1)
-            net.reset(10)
-            for _ in range(maxsteps):
-                obs, _, done = sim.step(net.forward(obs))
-                steps += 1
-                if done:
-                    break
+        for _ in range(maxsteps):
+            obs, _, done = sim.step(net.forward(obs))
+            steps += 1
+            if done:
+                break
         return steps
 
-    cpu, _, steps = best_time(run, repeats)
+    cpu, steps = 0.0, 0
+    for seed in range(1, episodes + 1):
+        c, _, n = best_time(lambda s=seed: run(s), repeats)
+        cpu, steps = cpu + c, steps + n
     return steps / cpu
 
 
@@ -99,7 +110,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short measurements (CI)")
     args = parser.parse_args()
-    episodes, maxsteps, repeats = (2, 250, 2) if args.quick else (20, 1000, 3)
+    episodes, maxsteps, repeats = (2, 250, 2) if args.quick else (20, 1000, 5)
     base_episodes, base_steps = (1, 250) if args.quick else (2, 1000)
 
     results: dict[str, object] = {"quick": args.quick, "episodes": episodes,

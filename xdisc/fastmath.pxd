@@ -4,7 +4,8 @@
 * ``fast_atan2(y, x)``: octant reduction plus an odd degree-15 least-squares polynomial on
   ``[0, tan(pi/8)]``; absolute error below 3e-13 rad against ``atan2`` (tested), about 4x
   faster.  Used for sensor bearings, where 1e-12 rad is far below any physical meaning.
-* ``fast_asin(s)`` for s in [0, 1] through ``fast_atan2(s, sqrt(1 - s^2))``.
+* ``fast_asin(s)`` for s in [0, 1]: an odd polynomial up to 0.5 (robots that do not overlap
+  subtend at most asin(0.5)), else ``fast_atan2(s, sqrt(1 - s^2))``; error below 3e-13.
 * ``dense_block``: ``out[j] = sum_i src[i] * wt[i*npost + j]`` with restrict pointers so that
   the loop over ``j`` vectorises; sums run in increasing ``i`` and skip exact zeros of
   ``src`` (adding ``0 * w`` is a no-op for finite weights).  Blocks of up to 16 receivers
@@ -35,7 +36,18 @@ cdef extern from *:
         return y < 0.0 ? -r : r;
     }
     static inline double xd_fast_asin(double s) {
-        return xd_fast_atan2(s, sqrt(1.0 - s * s));
+        if (s > 0.5) return xd_fast_atan2(s, sqrt(1.0 - s * s));
+        const double z = s * s;      /* odd polynomial, least squares on [0, 0.5]: < 3e-14 */
+        double p = 0.033193943266707666;
+        p = p * z - 0.0042987696069473995;
+        p = p * z + 0.019334638959826365;
+        p = p * z + 0.016290773278321763;
+        p = p * z + 0.022500488054449208;
+        p = p * z + 0.030372529243715765;
+        p = p * z + 0.04464325491458892;
+        p = p * z + 0.07499999146630634;
+        p = p * z + 0.16666666673417238;
+        return s + s * z * p;
     }
     /* 16 accumulators held in registers; rows of wt padded to 16 columns.  Compiled for
        AVX2 and for the baseline ISA, chosen at load time (same results: only the
