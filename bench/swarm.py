@@ -72,6 +72,7 @@ def fused_rate(task: str, kind: str, nrobots: int, episodes: int, maxsteps: int,
     """
     sim = Simulator(task, nrobots=nrobots, maxsteps=maxsteps)
     params = params_of(task, kind, nrobots)
+    sim.evaluate(params, [0])                       # warm-up (page faults, clocks)
     cpu = wall = 0.0
     steps = 0
     for seed in range(1, episodes + 1):
@@ -141,8 +142,9 @@ def main() -> None:
                   f"({r['env_steps_per_s']:,.0f} env steps/s)")
     results["robot_steps_per_s_normal"] = scaling
     agg, forage = results["aggregation_normal"], results["foraging_normal"]
-    results["target_met"] = bool(agg["ratio_vs_reference"] >= TARGET_RATIO  # type: ignore[index]
-                                 and forage["ratio_vs_reference"] >= TARGET_RATIO)  # type: ignore[index]
+    met = (agg["ratio_vs_reference"] >= TARGET_RATIO  # type: ignore[index]
+           and forage["ratio_vs_reference"] >= TARGET_RATIO)  # type: ignore[index]
+    results["target_met"] = None if args.quick else bool(met)   # quick runs are too short
     print(json.dumps(results))
 
 
