@@ -17,6 +17,11 @@ import sys
 import time
 from pathlib import Path
 
+# One BLAS thread unless the user sets these: multi-threaded BLAS may round differently, so
+# the strategy's numbers would depend on the layout (serial, -w N, MPI ranks on one node).
+for _blas_threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_blas_threads, "1")
+
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import environments  # noqa: E402  (registers the tasks)

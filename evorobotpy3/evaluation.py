@@ -18,9 +18,10 @@ process ran which job.
 
 from __future__ import annotations
 
+import contextlib
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -29,7 +30,26 @@ from .task import EvalResult, Task
 if TYPE_CHECKING:
     from .config import Experiment
 
-__all__ = ["EvaluationError", "Evaluator", "SerialEvaluator", "create_evaluator"]
+__all__ = ["EvaluationError", "Evaluator", "SerialEvaluator", "create_evaluator",
+           "single_blas_thread"]
+
+_controller: Any = None
+
+
+def single_blas_thread() -> contextlib.AbstractContextManager[Any]:
+    """A context in which BLAS runs one thread, as it does in worker processes.
+
+    Tasks evaluate inside it in every layout, so a fitness never depends on how many BLAS
+    threads the calling process has (multi-threaded BLAS may sum in another order).
+    """
+    global _controller
+    try:
+        from threadpoolctl import ThreadpoolController
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        return contextlib.nullcontext()
+    if _controller is None:
+        _controller = ThreadpoolController()
+    return _controller.limit(limits=1)
 
 
 class EvaluationError(RuntimeError):
@@ -88,8 +108,9 @@ class SerialEvaluator(Evaluator):
     def evaluate(self, genomes: np.ndarray, seeds: Sequence[int], episodes: int,
                  collect: Sequence[bool] | None = None) -> list[EvalResult]:
         flags = collect if collect is not None else [False] * len(genomes)
-        return [self.task.evaluate(genomes[k], int(seeds[k]), episodes, bool(flags[k]))
-                for k in range(len(genomes))]
+        with single_blas_thread():
+            return [self.task.evaluate(genomes[k], int(seeds[k]), episodes, bool(flags[k]))
+                    for k in range(len(genomes))]
 
     def set_task_state(self, state: Mapping[str, np.ndarray]) -> None:
         self.task.set_state(state)

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .evaluation import EvaluationError, Evaluator
+from .evaluation import EvaluationError, Evaluator, single_blas_thread
 from .task import EvalResult, Task
 
 __all__ = ["MPIEvaluator", "launched_size", "process_is_root", "world_comm"]
@@ -95,16 +95,18 @@ class MPIEvaluator(Evaluator):
         flags = collect if collect is not None else [False] * n
         mine: list[tuple[int, float, int, int, np.ndarray | None, dict[str, float]]] = []
         failure: tuple[str, str] | None = None
-        for k in self.rows_of(n):
-            try:
-                r = self.task.evaluate(genomes[k], int(seeds[k]), episodes, bool(flags[k]))
-            except Exception as err:  # reported on every rank, so no rank waits forever
-                failure = (f"MPI rank {self.rank} failed evaluating row {k} (job seed "
-                           f"{int(seeds[k])}): {type(err).__name__}: {err}",
-                           traceback.format_exc())
-                break
-            mine.append((k, float(r.fitness), int(r.steps), int(r.invalid), r.norm_stats,
-                         dict(r.extras)))
+        with single_blas_thread():
+            for k in self.rows_of(n):
+                try:
+                    r = self.task.evaluate(genomes[k], int(seeds[k]), episodes,
+                                           bool(flags[k]))
+                except Exception as err:  # reported on every rank, so none waits forever
+                    failure = (f"MPI rank {self.rank} failed evaluating row {k} (job seed "
+                               f"{int(seeds[k])}): {type(err).__name__}: {err}",
+                               traceback.format_exc())
+                    break
+                mine.append((k, float(r.fitness), int(r.steps), int(r.invalid),
+                             r.norm_stats, dict(r.extras)))
         gathered = self.comm.allgather((mine, failure))
         for _, fail in gathered:
             if fail is not None:

@@ -177,11 +177,16 @@ def experiment_text(environment: str, algo_opts: dict[str, Any], env_opts: dict[
 PENDULUM_POLICY = {"episodes": 1, "pepisodes": 2, "maxsteps": 30, "nhiddens": 5,
                    "normalize": 1, "action_noise": 1, "action_noise_range": 0.01}
 
+#: A small aggregation swarm (the Cython simulator): 4 robots, 40-step episodes.
+SWARM_POLICY = {"nrobots": 4, "episodes": 2, "pepisodes": 2, "maxsteps": 40,
+                "architecture": 2, "nhiddens": 5}
+
 #: The cheap workloads of the identity tests: (environment, budget, [ENV], [POLICY]).
 WORKLOADS: dict[str, tuple[str, float, dict[str, Any], dict[str, Any]]] = {
     "rosenbrock": ("rosenbrock", 0.0002, {"d": 5}, {}),
     "noisy": (NAME, 0.004, {"d": 6}, {}),
     "pendulum": ("Pendulum-v1", 0.004, {}, PENDULUM_POLICY),
+    "swarm": ("aggregation", 0.012, {}, SWARM_POLICY),
 }
 
 #: Variants run on the (slower) Gymnasium workload.
@@ -191,14 +196,29 @@ PENDULUM_VARIANTS = ("OpenAI-ES_wd", "CMA-ES_swd")
 def identity_cases() -> list[tuple[str, str, dict[str, Any]]]:
     """(workload, label, [ALGO] values) of the identity tests: every variant of every
     algorithm on the noisy task (job seeds, episode lengths, normaliser all matter there),
-    each algorithm's plain variant on Rosenbrock, two variants on Pendulum-v1."""
+    each algorithm's plain variant on Rosenbrock, two variants on Pendulum-v1, the paper's
+    swarm variant on a small aggregation task when the swarm simulator is installed."""
     variants = algorithm_variants()
     cases = [("noisy", label, opts) for label, opts in variants]
     cases += [("rosenbrock", label, opts) for label, opts in variants
               if not opts.get("symmetric") and not opts.get("wdecay")]
     cases += [("pendulum", label, opts) for label, opts in variants
               if label in PENDULUM_VARIANTS]
+    if available("aggregation"):
+        cases += [("swarm", label, opts) for label, opts in variants if label == "CMA-ES_s"]
     return cases
+
+
+def available(environment: str) -> bool:
+    """Whether ``environment`` can be built here (the swarm needs the compiled xdisc)."""
+    from evorobotpy3.options import ConfigError
+    from evorobotpy3.registry import get_task_spec
+
+    try:
+        get_task_spec(environment)
+    except ConfigError:
+        return False
+    return True
 
 
 def write_experiment(folder: Path, workload: str, algo_opts: dict[str, Any],

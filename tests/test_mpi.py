@@ -48,9 +48,21 @@ needs_mpi = pytest.mark.skipif(
     reason="needs mpi4py and mpiexec (pip install mpich mpi4py)")
 
 
+def _blas_threads() -> str:
+    """BLAS threads of this process: the ranks must use as many, since the serial
+    reference runs here and multi-threaded BLAS may round the strategy's math differently."""
+    from threadpoolctl import threadpool_info
+
+    counts = {str(lib["num_threads"]) for lib in threadpool_info()
+              if lib.get("user_api") == "blas"}
+    return counts.pop() if len(counts) == 1 else "1"
+
+
 def _env() -> dict[str, str]:
     env = dict(os.environ)
-    env.update({"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1",
+    threads = _blas_threads()
+    env.update({"OPENBLAS_NUM_THREADS": threads, "OMP_NUM_THREADS": threads,
+                "MKL_NUM_THREADS": threads,
                 "PYTHONPATH": os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])})
     return env
 

@@ -61,7 +61,7 @@ def pools(tmp_path_factory):
             pool.close()
 
 
-LOCAL_CASES = [c for c in pt.identity_cases() if c[0] != "pendulum"]
+LOCAL_CASES = [c for c in pt.identity_cases() if c[0] in ("rosenbrock", "noisy")]
 
 
 @pytest.mark.parametrize("workload,label,algo_opts", LOCAL_CASES,
@@ -76,31 +76,37 @@ def test_run_files_identical_for_any_worker_count(pools, tmp_path, workload, lab
 
 
 @pytest.fixture(scope="module")
-def pendulum_pools(tmp_path_factory):
-    """A pool of 2 workers on Pendulum-v1 (Gymnasium, normalised observations); -w 3 is
-    covered by the cheaper workloads."""
-    pytest.importorskip("gymnasium")
-    folder = tmp_path_factory.mktemp("pendulum-ini")
-    exp = load_experiment(str(pt.write_experiment(folder, "pendulum", {"algo": "CMA-ES"})))
-    made = {2: ProcessEvaluator(exp, 2)}
-    yield made
+def task_pools(tmp_path_factory):
+    """Pools of 2 workers for the Gymnasium and swarm workloads (made on first use); -w 3
+    is covered by the cheaper workloads."""
+    folder = tmp_path_factory.mktemp("task-ini")
+    made: dict[str, ProcessEvaluator] = {}
+
+    def get(workload: str) -> ProcessEvaluator:
+        if workload not in made:
+            exp = load_experiment(str(pt.write_experiment(folder, workload,
+                                                          {"algo": "CMA-ES"})))
+            made[workload] = ProcessEvaluator(exp, 2)
+        return made[workload]
+
+    yield get
     for pool in made.values():
         pool.close()
 
 
-PENDULUM = [(label, opts) for w, label, opts in pt.identity_cases() if w == "pendulum"]
+TASK_CASES = [c for c in pt.identity_cases() if c[0] in ("pendulum", "swarm")]
 
 
-@pytest.mark.parametrize("label,algo_opts", PENDULUM, ids=[v[0] for v in PENDULUM])
-def test_gymnasium_task_with_normaliser_identical(pendulum_pools, tmp_path, label,
-                                                  algo_opts):
-    exp = load_experiment(str(pt.write_experiment(tmp_path, "pendulum", algo_opts)))
+@pytest.mark.parametrize("workload,label,algo_opts", TASK_CASES,
+                         ids=[f"{w}-{label}" for w, label, _ in TASK_CASES])
+def test_real_tasks_identical(task_pools, tmp_path, workload, label, algo_opts):
+    exp = load_experiment(str(pt.write_experiment(tmp_path, workload, algo_opts)))
     serial = _run(exp, tmp_path / "serial")
-    # the normaliser changed during the run, so the workers must have received it
-    state = runfiles.load_checkpoint(tmp_path / "serial" / "checkpointS1.npz")
-    assert float(state["task.norm_count"][0]) >= 30  # at least one 30-step episode collected
-    for n, pool in pendulum_pools.items():
-        assert _run(exp, tmp_path / f"w{n}", pool) == serial, f"-w {n}"
+    if workload == "pendulum":
+        # the normaliser changed during the run, so the workers must have received it
+        state = runfiles.load_checkpoint(tmp_path / "serial" / "checkpointS1.npz")
+        assert float(state["task.norm_count"][0]) >= 30  # one 30-step episode collected
+    assert _run(exp, tmp_path / "w2", task_pools(workload)) == serial
 
 
 def test_create_evaluator_picks_by_worker_count(pools, tmp_path):
