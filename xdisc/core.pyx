@@ -142,9 +142,10 @@ cdef class Simulator:
         # sensing ranges: the first gap from which the tables are zero for good
         w.ir.wall_range = (int(np.nonzero(b["a_wall"])[0].max()) + 1) * GAP_STEP
         w.ir.robot_range = (int(np.nonzero(b["a_robot"])[0].max()) + 1) * GAP_STEP
+        side = int(np.ceil(np.sqrt(n)))              # a tidy grid until the first reset
         for i in range(n):
-            b["x"][i] = ROBOT_RADIUS * 3 * (i + 1)
-            b["y"][i] = ROBOT_RADIUS * 3
+            b["x"][i] = arena * ((i % side) + 0.5) / side
+            b["y"][i] = arena * ((i // side) + 0.5) / side
         b["battery"][:] = BATTERY_FULL
         b["food"][:] = 1
         refresh_trig(w)

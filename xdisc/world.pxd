@@ -438,6 +438,10 @@ cdef inline int forage_bookkeeping(World* w, int i) noexcept nogil:
             cx = FOOD_GRID - 1
         if cy >= FOOD_GRID:
             cy = FOOD_GRID - 1
+        if cx < 0:                      # only after set_poses outside the arena
+            cx = 0
+        if cy < 0:
+            cy = 0
         if w.food[cy * FOOD_GRID + cx]:
             w.food[cy * FOOD_GRID + cx] = 0
             w.carried[i] += 1
