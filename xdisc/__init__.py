@@ -2,9 +2,26 @@
 
 :class:`Simulator` is the compiled world with its step API and the fused evaluation
 (``Simulator.evaluate``: whole episodes with the controller network in C).  The Gymnasium
-environments live in :mod:`xdisc.envs`; the infrared model in :mod:`xdisc.irmodel`.
+environments (:class:`SwarmEnv`, :class:`SwarmAggregationEnv`, :class:`SwarmForagingEnv`,
+in :mod:`xdisc.envs`) and the drawing (:func:`draw_frame`, :mod:`xdisc.render`) are loaded on
+first use, so importing xdisc does not import Gymnasium or matplotlib.  The infrared model is
+:mod:`xdisc.irmodel`.
 """
+
+from typing import Any
 
 from xdisc.core import NINPUTS, NOUTPUTS, RADIUS, Simulator, net_layout
 
-__all__ = ["NINPUTS", "NOUTPUTS", "RADIUS", "Simulator", "net_layout"]
+__all__ = ["NINPUTS", "NOUTPUTS", "RADIUS", "Simulator", "SwarmAggregationEnv", "SwarmEnv",
+           "SwarmForagingEnv", "draw_frame", "net_layout"]
+
+_LAZY = {"SwarmEnv": "xdisc.envs", "SwarmAggregationEnv": "xdisc.envs",
+         "SwarmForagingEnv": "xdisc.envs", "draw_frame": "xdisc.render"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'xdisc' has no attribute {name!r}")
