@@ -321,14 +321,17 @@ class ProcessEvaluator(Evaluator):
         w.process.join(timeout=1.0)
         reason = _exit_reason(w.process.exitcode)
         w.conn.close()
-        lost = [k for (b, k) in w.inflight if b == batch]
-        for k in lost:
+        keys = list(w.inflight)  # in the order sent: the first was running, the rest queued
+        lost = [k for (b, k) in keys if b == batch]
+        if keys and keys[0][0] == batch:
+            k = keys[0][1]
             deaths[k] = deaths.get(k, 0) + 1
             if deaths[k] >= MAX_DEATHS_PER_JOB:
                 self.close()
                 raise EvaluationError(f"row {k} (job seed {int(seeds[k])}) killed "
                                       f"{deaths[k]} workers in a row (last {reason}); "
                                       "giving up")
+        for k in reversed(lost):
             pending.appendleft(k)
         if not w.ready and not lost:
             starts = deaths.get(-1, 0) + 1
