@@ -7,7 +7,9 @@ repeated per robot when heterogeneous.  The weights are stored transposed (``wt[
 so that the inner loop runs over post-synaptic neurons with independent accumulators: the
 compiler vectorises it without reordering any sum.  Each net input is
 ``(sum_i w_i a_i) + bias`` in increasing ``i`` order.  Activations: 1 logistic as
-``0.5 + 0.5 tanh(x/2)``, 2 ``tanh`` from ``<math.h>``, 3 linear, 4 binary (``x >= 0.5``).
+``0.5 + 0.5 tanh(x/2)``, 2 tanh as ``(1 - e^(-2|x|))/(1 + e^(-2|x|))`` with the sign of x
+(within 2.3e-16 of ``np.tanh``; libm's ``tanh`` is about 3x slower), 3 linear, 4 binary
+(``x >= 0.5``).  The sums differ from numpy's BLAS sums by rounding only.
 Header-only.
 """
 
@@ -36,8 +38,11 @@ cdef struct Net:
 
 
 cdef inline double fast_tanh(double x) noexcept nogil:
-    """tanh through one exp: within 3e-16 of the correctly rounded value, ~3x faster than libm."""
-    cdef double t = exp(-2.0 * fabs(x))
+    """tanh through one exp: within 2.3e-16 of ``np.tanh`` (tested), ~3x faster than libm."""
+    cdef double ax = fabs(x)
+    if ax > 19.5:                  # e^(-2|x|) < 2^-56: the formula below gives exactly 1
+        return 1.0 if x > 0.0 else -1.0
+    cdef double t = exp(-2.0 * ax)
     cdef double y = (1.0 - t) / (1.0 + t)
     return y if x >= 0.0 else -y
 
