@@ -12,7 +12,9 @@ import importlib
 import os
 from pathlib import Path
 
-__all__ = ["READY_DIR", "UNAVAILABLE"]
+from evorobotpy3 import registry as _registry
+
+__all__ = ["BUILTIN_TASKS", "READY_DIR", "UNAVAILABLE"]
 
 #: Folder that holds the ready experiment files (``python bin/es.py -f NAME.ini``).
 READY_DIR = Path(__file__).resolve().parent
@@ -66,3 +68,6 @@ def _register_all() -> None:
 
 
 _register_all()
+
+#: Names of the tasks this package registered (the options reference lists these).
+BUILTIN_TASKS: tuple[str, ...] = tuple(_registry.task_names())

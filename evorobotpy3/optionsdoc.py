@@ -26,8 +26,12 @@ def _table(options: Iterable[Option]) -> list[str]:
     return rows + [""]
 
 
-def render_options_reference() -> str:
-    """Markdown for every section: [EXP], [ALGO] (loop + each algorithm), [POLICY], [ENV]."""
+def render_options_reference(tasks: Iterable[str] | None = None) -> str:
+    """Markdown for every section: [EXP], [ALGO] (loop + each algorithm), [POLICY], [ENV].
+
+    ``tasks`` are the task names whose [ENV] options are listed (default: all registered).
+    """
+    task_list = sorted(registry.task_names() if tasks is None else tasks)
     registry.get_strategy("OpenAI-ES")  # make sure the built-in strategies are registered
     out = ["# Options of the experiment files", "",
            "Generated from the option declarations by `python bin/options_doc.py > "
@@ -43,8 +47,7 @@ def render_options_reference() -> str:
         cls = registry.get_strategy(name)
         out += [f"### algo = {name}", ""]
         out += _table(cls.options) if cls.options else ["(no options)", ""]
-    policy_sets = {spec.policy_options for spec in map(registry.get_task_spec,
-                                                        registry.task_names())
+    policy_sets = {spec.policy_options for spec in map(registry.get_task_spec, task_list)
                    if spec.policy_options}
     try:
         from .policy import POLICY_OPTIONS
@@ -57,7 +60,7 @@ def render_options_reference() -> str:
     for options in sorted(policy_sets, key=len, reverse=True)[:1]:
         out += _table(options)
     out += ["## [ENV]", "", "Options each task declares:", ""]
-    for name in sorted(registry.task_names()):
+    for name in task_list:
         spec = registry.get_task_spec(name)
         out += [f"### environment = {name}", ""]
         if spec.doc:

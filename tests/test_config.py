@@ -135,5 +135,5 @@ def test_options_reference_is_in_sync():
     from evorobotpy3.optionsdoc import render_options_reference
 
     committed = (ROOT / "docs" / "options.md").read_text(encoding="utf-8")
-    assert committed == render_options_reference(), (
+    assert committed == render_options_reference(environments.BUILTIN_TASKS), (
         "docs/options.md is stale: run python bin/options_doc.py > docs/options.md")
