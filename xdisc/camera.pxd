@@ -136,6 +136,11 @@ cdef inline int cam_robot(double lx, double ly, double d, double bearing, double
     if beta - alpha >= half or beta + alpha <= -half:
         return n
     cdef double lo_all = beta - alpha, hi_all = beta + alpha
+    cdef double vis_lo = fmax(lo_all, -half), vis_hi = fmin(hi_all, half)
+    cdef int k
+    for k in range(n):                      # hidden entirely behind nearer robots: done
+        if lo[k] <= vis_lo and vis_hi <= hi[k]:
+            return n
     cdef double ux, uy, fa, fb, perp, sign, qx, qy, split, cpsi
     cdef bint front_low
     if red_on or blue_on:
@@ -164,4 +169,4 @@ cdef inline int cam_robot(double lx, double ly, double d, double bearing, double
                     cam_span(lo, hi, n, lo_all, hi_all, half, True, acc)
             elif blue_on:
                 cam_span(lo, hi, n, lo_all, hi_all, half, False, acc)
-    return cam_occlude(lo, hi, n, fmax(lo_all, -half), fmin(hi_all, half))
+    return cam_occlude(lo, hi, n, vis_lo, vis_hi)
