@@ -39,6 +39,12 @@ cdef inline void ir_accumulate(const IRTables* t, bint robot, double gap, double
                                double* acc) noexcept nogil:
     """Add one object's response to the 8 accumulators ``acc`` (bearing in radians)."""
     cdef double deg = bearing * (180.0 / M_PI)
+    if deg < 0.0:                      # bearings arrive within a few turns of [0, 360)
+        deg += 360.0
+        if deg < 0.0:
+            deg += 360.0
+    elif deg >= 360.0:
+        deg -= 360.0
     if deg < 0.0 or deg >= 360.0:
         deg = deg - 360.0 * floor(deg / 360.0)
     cdef int i = <int>deg
