@@ -58,5 +58,8 @@ cdef inline void ir_accumulate(const IRTables* t, bint robot, double gap, double
     cdef const double* h0 = h + i * IR_UNITS
     cdef const double* h1 = h0 + IR_UNITS
     cdef int u
+    cdef double end = (t.n_gap - 1) / t.inv_gap_step - gap    # penalties beyond: response 0
     for u in range(IR_UNITS):
+        if h0[u] >= end and h1[u] >= end:
+            continue
         acc[u] += ir_gap_lookup(a, t.n_gap, t.inv_gap_step, gap + h0[u] * (1.0 - f) + h1[u] * f)
