@@ -256,10 +256,8 @@ class Run:
         task, strategy = self.task, self.strategy
         candidates = strategy.ask(seeds.sampling_rng(self.seed, self.gen))
         ids = strategy.seed_ids
-        job_seeds = {int(i): seeds.candidate_seed(self.seed, self.gen, int(i))
-                     for i in np.unique(ids)}
-        results = self.evaluator.evaluate(candidates, [job_seeds[int(i)] for i in ids],
-                                          task.episodes)
+        job_seeds = seeds.candidate_seeds(self.seed, self.gen, ids.tolist())
+        results = self.evaluator.evaluate(candidates, job_seeds, task.episodes)
         fitness = np.array([r.fitness for r in results], dtype=np.float64)
         self.steps += int(sum(r.steps for r in results))
         self.invalid += int(sum(r.invalid for r in results))

@@ -15,14 +15,18 @@ evaluate, or in which order.  The strategy's generator is seeded with a
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 import numpy as np
 
-__all__ = ["candidate_seed", "episode_seed", "init_seed", "sampling_rng", "test_seed"]
+__all__ = ["candidate_seed", "candidate_seeds", "episode_seed", "init_seed", "sampling_rng",
+           "test_seed"]
 
 _SAMPLING, _CANDIDATE, _TEST, _INIT, _EPISODE = 1, 2, 3, 4, 5
 
 
 _MASK = (1 << 64) - 1
+_GOLDEN = 0x9E3779B97F4A7C15
 
 
 def _mix(z: int) -> int:
@@ -32,12 +36,20 @@ def _mix(z: int) -> int:
     return z ^ (z >> 31)
 
 
+def _absorb(h: int, word: int) -> int:
+    return _mix((h + (int(word) & _MASK) + _GOLDEN) & _MASK)
+
+
+def _derive_many(prefix: tuple[int, ...], lasts: Iterable[int]) -> list[int]:
+    """32-bit hashes of (prefix..., last) for every ``last``; the prefix is hashed once."""
+    h = _GOLDEN
+    for word in prefix:
+        h = _absorb(h, word)
+    return [_absorb(h, last) >> 32 for last in lasts]
+
+
 def _derive(*words: int) -> int:
-    """Hash a tuple of integers to a 32-bit seed (fast: about a microsecond)."""
-    h = 0x9E3779B97F4A7C15
-    for w in words:
-        h = _mix((h + (int(w) & _MASK) + 0x9E3779B97F4A7C15) & _MASK)
-    return h >> 32
+    return _derive_many(words[:-1], words[-1:])[0]
 
 
 def sampling_rng(run_seed: int, gen: int) -> np.random.Generator:
@@ -48,6 +60,11 @@ def sampling_rng(run_seed: int, gen: int) -> np.random.Generator:
 def candidate_seed(run_seed: int, gen: int, k: int) -> int:
     """Job seed of seed index k (a candidate, or a symmetric pair) in generation gen."""
     return _derive(run_seed, _CANDIDATE, gen, k)
+
+
+def candidate_seeds(run_seed: int, gen: int, ks: Iterable[int]) -> list[int]:
+    """:func:`candidate_seed` for every index in ``ks`` (the shared prefix hashed once)."""
+    return _derive_many((run_seed, _CANDIDATE, gen), ks)
 
 
 def test_seed(run_seed: int, t: int) -> int:
