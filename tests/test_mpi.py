@@ -12,6 +12,7 @@ missing.  Run as a script under mpiexec, this file is the driver of the identity
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import shutil
 import signal
@@ -80,10 +81,15 @@ def drive(out: Path) -> None:
     comm = world_comm()
     rank = comm.Get_rank() if comm is not None else 0
     ini_dir = out / f"ini-rank{rank}"  # each rank writes its own input files
+    summaries = {}
     for workload, label, opts in CASES:
         exp = load_experiment(str(pt.write_experiment(ini_dir / workload, workload, opts)))
         for outcome in runner.evolve(exp, [1], out / workload / label):
             assert outcome.status == "finished"
+            s = outcome.summary
+            summaries[f"{workload}/{label}"] = [s.generations, s.steps, s.bestfit.hex(),
+                                                s.bestgfit.hex()]
+    (out / f"summary-rank{rank}.json").write_text(json.dumps(summaries), encoding="utf-8")
     faulty = load_experiment(str(pt.write_experiment(
         ini_dir / "faulty", "noisy", FAULT_ALGO, fault="raise",
         fault_seed=seeds.candidate_seed(1, 2, 1), marker=ini_dir / "marker")))
@@ -152,6 +158,16 @@ def test_run_files_identical_on_any_number_of_ranks(mpi_runs, tmp_path, workload
     assert len(serial) == len(pt.RUN_FILES)
     for ranks, out in mpi_runs.items():
         assert pt.run_file_bytes(out / workload / label) == serial, f"mpiexec -n {ranks}"
+
+
+@pytest.mark.mpi
+@needs_mpi
+def test_every_rank_ends_with_the_same_numbers(mpi_runs):
+    for ranks, out in mpi_runs.items():
+        summaries = [json.loads((out / f"summary-rank{r}.json").read_text())
+                     for r in range(ranks)]
+        assert len(summaries[0]) == len(CASES)
+        assert all(s == summaries[0] for s in summaries), f"mpiexec -n {ranks}"
 
 
 @pytest.mark.mpi

@@ -186,6 +186,29 @@ def _load_es():
     return module
 
 
+def test_cli_reports_a_replaced_worker_in_one_line(tmp_path, capsys):
+    algo = {"algo": "sNES", "symmetric": 1}
+    plain = load_experiment(str(pt.write_experiment(tmp_path / "plain", "noisy", algo)))
+    serial = _run(plain, tmp_path / "serial")
+    ini = pt.write_experiment(tmp_path / "faulty", "noisy", algo, fault="kill",
+                              fault_seed=seeds.candidate_seed(1, 1, 0),
+                              marker=tmp_path / "marker")
+    es = _load_es()
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        code = es.main(["-f", str(ini), "-o", str(tmp_path / "w2"), "-w", "2", "-q"])
+    finally:
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    notices = [line for line in captured.out.splitlines() if "died" in line]
+    assert len(notices) == 1 and re.fullmatch(
+        r"worker [12] died \(killed by SIGKILL\), replaced; [12] candidates? re-evaluated",
+        notices[0]), captured.out
+    assert pt.run_file_bytes(tmp_path / "w2") == serial
+
+
 def test_failing_job_stops_cleanly_and_resume_completes(tmp_path, capsys):
     algo = {"algo": "OpenAI-ES", "samplesize": 4, "saveeach": 0}
     plain = load_experiment(str(pt.write_experiment(tmp_path / "plain", "noisy", algo)))
