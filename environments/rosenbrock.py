@@ -9,7 +9,7 @@ generation is its best fitness) and the job seed is ignored.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -18,7 +18,7 @@ from evorobotpy3.options import Option
 from evorobotpy3.registry import TaskSpec, register_task
 from evorobotpy3.task import EvalResult, Task
 
-__all__ = ["RosenbrockTask", "register", "rosenbrock"]
+__all__ = ["RosenbrockTask", "register", "rosenbrock", "rosenbrock_rows"]
 
 ENV_OPTIONS = (
     Option("d", int, 50, "dimension of x (the paper uses 50)", low=2),
@@ -27,10 +27,15 @@ ENV_OPTIONS = (
 
 def rosenbrock(x: np.ndarray) -> float:
     """F_rosen of one vector (Eq. 3)."""
-    head, tail = x[:-1], x[1:]
+    return float(rosenbrock_rows(np.asarray(x, dtype=np.float64)[None, :])[0])
+
+
+def rosenbrock_rows(X: np.ndarray) -> np.ndarray:
+    """F_rosen of every row of X (the same arithmetic as for one vector, row by row)."""
+    head, tail = X[:, :-1], X[:, 1:]
     valley = tail - head * head
     offset = head - 1.0
-    return float(100.0 * (valley @ valley) + offset @ offset)
+    return 100.0 * np.einsum("ij,ij->i", valley, valley) + np.einsum("ij,ij->i", offset, offset)
 
 
 class RosenbrockTask(Task):
@@ -48,8 +53,12 @@ class RosenbrockTask(Task):
 
     def evaluate(self, genome: np.ndarray, seed: int, episodes: int,
                  collect: bool = False) -> EvalResult:
-        value = rosenbrock(np.asarray(genome, dtype=np.float64))
-        return EvalResult(fitness=-value, steps=1)
+        return EvalResult(fitness=-rosenbrock(genome), steps=1)
+
+    def evaluate_batch(self, genomes: np.ndarray, seeds: Sequence[int], episodes: int,
+                       collect: Sequence[bool]) -> list[EvalResult]:
+        values = rosenbrock_rows(np.asarray(genomes, dtype=np.float64))
+        return [EvalResult(fitness=-float(v), steps=1) for v in values]
 
     def describe(self) -> list[str]:
         return [f"Rosenbrock function, d = {self.nparams}, fitness = -F_rosen, "

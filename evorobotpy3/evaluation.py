@@ -52,6 +52,14 @@ def single_blas_thread() -> contextlib.AbstractContextManager[Any]:
     return _controller.limit(limits=1)
 
 
+def _blas_is_multithreaded() -> bool:
+    try:
+        from threadpoolctl import threadpool_info
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        return False
+    return any(pool.get("num_threads", 1) > 1 for pool in threadpool_info())
+
+
 class EvaluationError(RuntimeError):
     """A job failed where it ran (a worker process or an MPI rank raised).
 
@@ -104,13 +112,15 @@ class SerialEvaluator(Evaluator):
 
     def __init__(self, task: Task) -> None:
         self.task = task
+        # limiting BLAS costs ~0.1 ms per call: only do it when BLAS is multi-threaded
+        self._blas_context = (single_blas_thread if _blas_is_multithreaded()
+                              else contextlib.nullcontext)
 
     def evaluate(self, genomes: np.ndarray, seeds: Sequence[int], episodes: int,
                  collect: Sequence[bool] | None = None) -> list[EvalResult]:
         flags = collect if collect is not None else [False] * len(genomes)
-        with single_blas_thread():
-            return [self.task.evaluate(genomes[k], int(seeds[k]), episodes, bool(flags[k]))
-                    for k in range(len(genomes))]
+        with self._blas_context():
+            return self.task.evaluate_batch(genomes, seeds, episodes, flags)
 
     def set_task_state(self, state: Mapping[str, np.ndarray]) -> None:
         self.task.set_state(state)

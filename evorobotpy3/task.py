@@ -12,7 +12,7 @@ fixed order, so results never depend on who evaluated what.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -71,6 +71,12 @@ class Task(ABC):
     def evaluate(self, genome: np.ndarray, seed: int, episodes: int,
                  collect: bool = False) -> EvalResult:
         """Run ``episodes`` episodes of ``genome`` from job seed ``seed``."""
+
+    def evaluate_batch(self, genomes: np.ndarray, seeds: Sequence[int], episodes: int,
+                       collect: Sequence[bool]) -> list[EvalResult]:
+        """Evaluate every row of ``genomes`` (a task may vectorise this; same results)."""
+        return [self.evaluate(genomes[k], int(seeds[k]), episodes, bool(collect[k]))
+                for k in range(len(genomes))]
 
     def genome_suffix(self) -> np.ndarray:
         """Values appended to a saved genome (the normaliser's [mean, std]); empty if none."""
