@@ -42,12 +42,12 @@ from typing import Any
 import numpy as np
 
 from .denseops import gemm_update
-from .esoptions import SAMPLESIZE, SYMMETRIC, WDECAY, positive_rate, resolve_options, sample_count
+from .esbase import GaussianES
+from .esoptions import SAMPLESIZE, SYMMETRIC, WDECAY, positive_rate
 from .options import ConfigError, Option
-from .ranking import cma_log_table, fold_pairs, rank_values
+from .ranking import cma_log_table
 from .registry import register_strategy
-from .sampling import gaussian_directions, mirror, pair_seed_ids, weight_decay
-from .strategy import Strategy
+from .sampling import gaussian_directions
 
 __all__ = ["CMAES", "cma_constants"]
 
@@ -91,7 +91,7 @@ def cma_constants(d: int, mueff: float, opts: Mapping[str, Any]) -> dict[str, fl
 
 
 @register_strategy
-class CMAES(Strategy):
+class CMAES(GaussianES):
     """CMA-ES (μ/μ_w, λ) with the paper's symmetric and weight-decay variants.
 
     State: centre ``theta``, step size ``sigma``, covariance ``C`` with its lazily updated
@@ -120,12 +120,8 @@ class CMAES(Strategy):
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
         super().__init__(x0, opts)
-        o = resolve_options(self.options, opts)
+        o = self.o
         d = self.d
-        self.symmetric = bool(o["symmetric"])
-        self.wdecay = bool(o["wdecay"])
-        self.lam = sample_count(d, o["samplesize"])
-        self.k = 2 * self.lam if self.symmetric else self.lam
         if o["mu"] > self.k:
             raise ConfigError(f"mu = {o['mu']} exceeds the {self.k} candidates per generation",
                               section="ALGO", option="mu")
@@ -145,7 +141,6 @@ class CMAES(Strategy):
         rate = self.c1 + self.cmu
         self.eigen_every = (o["eigen_gap"] if o["eigen_gap"] > 0
                             else (1.0 / (10.0 * d * rate) if rate > 0 else np.inf))
-        self.theta = self.x0.copy()
         self.sigma = float(o["sigma0"])
         self.C = np.eye(d)
         self.B = np.eye(d)
@@ -154,37 +149,15 @@ class CMAES(Strategy):
         self.pc = np.zeros(d)
         self.generation = 0
         self.eigen_generation = 0
-        self.directions = np.zeros((self.lam, d))
         self.steps = np.zeros((self.lam, d))
-        self.asked = False
-
-    @classmethod
-    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any]) -> int:
-        o = resolve_options(cls.options, opts)
-        lam = sample_count(d, o["samplesize"])
-        return 2 * lam if o["symmetric"] else lam
-
-    @property
-    def center(self) -> np.ndarray:
-        return self.theta
 
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         z = gaussian_directions(rng, self.lam, self.d)
-        y = (z * self.D) @ self.B.T                  # rows B D z_j
-        self.directions = z
-        self.steps = y
-        self.asked = True
-        self.seed_ids = pair_seed_ids(self.k, self.symmetric)
-        return self.theta + self.sigma * (mirror(y) if self.symmetric else y)
+        self.steps = (z * self.D) @ self.B.T          # rows B D z_j
+        return self._candidates(z, self.steps, self.sigma)
 
     def tell(self, fitness: np.ndarray) -> None:
-        if not self.asked:
-            raise RuntimeError("tell() called without a pending ask()")
-        f = np.asarray(fitness, dtype=np.float64).ravel()
-        if f.size != self.k:
-            raise ValueError(f"expected {self.k} fitnesses, got {f.size}")
-        weights = rank_values(f, self.weight_table)
-        a, b = fold_pairs(weights) if self.symmetric else (weights, weights)
+        a, b = self._folded_weights(fitness, self.weight_table)
         z, y = self.directions, self.steps
         yw = a @ y
         zw = a @ z
@@ -209,9 +182,7 @@ class CMAES(Strategy):
             self.C = np.ascontiguousarray(self.C)
         gemm_update(self.C, low_rank.T, low_rank.T, alpha=1.0, beta=decay)
         self.sigma *= float(np.exp((self.cs / self.damps) * (norm_ps / self.chin - 1.0)))
-        if self.wdecay:
-            self.theta = weight_decay(self.theta, self.sigma)
-        self.asked = False
+        self._decay(self.sigma)
         if self.generation - self.eigen_generation >= self.eigen_every:
             self._decompose()
 

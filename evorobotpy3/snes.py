@@ -30,27 +30,18 @@ from typing import Any
 
 import numpy as np
 
-from .esoptions import (
-    SAMPLESIZE,
-    SYMMETRIC,
-    WDECAY,
-    auto_nes_rate,
-    nes_rate,
-    positive_rate,
-    resolve_options,
-    sample_count,
-)
+from .esbase import GaussianES
+from .esoptions import SAMPLESIZE, SYMMETRIC, WDECAY, auto_nes_rate, nes_rate, positive_rate
 from .options import Option
-from .ranking import TABLES, fold_pairs, rank_values
+from .ranking import TABLES
 from .registry import register_strategy
-from .sampling import gaussian_directions, mirror, pair_seed_ids, weight_decay
-from .strategy import Strategy
+from .sampling import gaussian_directions
 
 __all__ = ["SNES"]
 
 
 @register_strategy
-class SNES(Strategy):
+class SNES(GaussianES):
     """Separable NES; state: centre ``theta``, per-coordinate ``sigma``, pending directions."""
 
     name = "sNES"
@@ -67,57 +58,23 @@ class SNES(Strategy):
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
         super().__init__(x0, opts)
-        o = resolve_options(self.options, opts)
-        self.symmetric = bool(o["symmetric"])
-        self.wdecay = bool(o["wdecay"])
-        self.lam = sample_count(self.d, o["samplesize"])
-        self.k = 2 * self.lam if self.symmetric else self.lam
+        o = self.o
         self.eta_theta = float(o["eta_theta"])
         self.eta_sigma = auto_nes_rate(o["eta_sigma"], self.d)
         table, offset = TABLES[o["utilities"]]
         self.utility_table = table(self.k)
         self.utility_offset = offset(self.k)
-        self.theta = self.x0.copy()
         self.sigma = np.full(self.d, float(o["sigma0"]))
-        self.directions = np.zeros((self.lam, self.d))
-        self.asked = False
-
-    @classmethod
-    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any]) -> int:
-        o = resolve_options(cls.options, opts)
-        lam = sample_count(d, o["samplesize"])
-        return 2 * lam if o["symmetric"] else lam
-
-    @property
-    def center(self) -> np.ndarray:
-        return self.theta
 
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         s = gaussian_directions(rng, self.lam, self.d)
-        self.directions = s
-        self.asked = True
-        self.seed_ids = pair_seed_ids(self.k, self.symmetric)
-        if self.symmetric:
-            x = mirror(s)
-            x *= self.sigma           # in place: one k×d allocation in all
-        else:
-            x = s * self.sigma
-        x += self.theta
-        return x
+        return self._candidates(s, s, self.sigma)
 
     def tell(self, fitness: np.ndarray) -> None:
-        if not self.asked:
-            raise RuntimeError("tell() called without a pending ask()")
-        f = np.asarray(fitness, dtype=np.float64).ravel()
-        if f.size != self.k:
-            raise ValueError(f"expected {self.k} fitnesses, got {f.size}")
-        u = rank_values(f, self.utility_table, self.utility_offset)
-        a, b = fold_pairs(u) if self.symmetric else (u, u)
+        a, b = self._folded_weights(fitness, self.utility_table, self.utility_offset)
         s = self.directions
         grad_theta = a @ s
         grad_sigma = b @ np.square(s) - float(b.sum())     # Σ b_j (s_j² − 1)
         self.theta = self.theta + self.eta_theta * (self.sigma * grad_theta)
         self.sigma = self.sigma * np.exp((0.5 * self.eta_sigma) * grad_sigma)
-        if self.wdecay:
-            self.theta = weight_decay(self.theta, self.eta_theta)
-        self.asked = False
+        self._decay(self.eta_theta)

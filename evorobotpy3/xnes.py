@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from .denseops import gemm_update
+from .esbase import GaussianES
 from .esoptions import (
     SAMPLESIZE,
     SYMMETRIC,
@@ -46,14 +47,11 @@ from .esoptions import (
     auto_nes_rate,
     nes_rate,
     positive_rate,
-    resolve_options,
-    sample_count,
 )
 from .options import Option
-from .ranking import TABLES, fold_pairs, rank_values
+from .ranking import TABLES
 from .registry import register_strategy
-from .sampling import gaussian_directions, mirror, pair_seed_ids, weight_decay
-from .strategy import Strategy
+from .sampling import gaussian_directions
 
 __all__ = ["XNES", "lowrank_expm_factors", "times_lowrank_expm"]
 
@@ -87,7 +85,7 @@ def times_lowrank_expm(m: np.ndarray, s: np.ndarray, b: np.ndarray, c: float, t:
 
 
 @register_strategy
-class XNES(Strategy):
+class XNES(GaussianES):
     """Exponential NES; state: ``theta``, ``sigma``, the shape matrix ``B``, pending samples."""
 
     name = "xNES"
@@ -105,51 +103,24 @@ class XNES(Strategy):
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
         super().__init__(x0, opts)
-        o = resolve_options(self.options, opts)
-        self.symmetric = bool(o["symmetric"])
-        self.wdecay = bool(o["wdecay"])
-        self.lam = sample_count(self.d, o["samplesize"])
-        self.k = 2 * self.lam if self.symmetric else self.lam
+        o = self.o
         self.eta_theta = float(o["eta_theta"])
         self.eta_sigma = auto_nes_rate(o["eta_sigma"], self.d)
         self.eta_B = auto_nes_rate(o["eta_B"], self.d)
         table, offset = TABLES[o["utilities"]]
         self.utility_table = table(self.k)
         self.utility_offset = offset(self.k)
-        self.theta = self.x0.copy()
         self.sigma = float(o["sigma0"])
         self.B = np.eye(self.d)
-        self.directions = np.zeros((self.lam, self.d))
         self.steps = np.zeros((self.lam, self.d))
-        self.asked = False
-
-    @classmethod
-    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any]) -> int:
-        o = resolve_options(cls.options, opts)
-        lam = sample_count(d, o["samplesize"])
-        return 2 * lam if o["symmetric"] else lam
-
-    @property
-    def center(self) -> np.ndarray:
-        return self.theta
 
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         s = gaussian_directions(rng, self.lam, self.d)
-        y = s @ self.B.T                                  # rows B s_j
-        self.directions = s
-        self.steps = y
-        self.asked = True
-        self.seed_ids = pair_seed_ids(self.k, self.symmetric)
-        return self.theta + self.sigma * (mirror(y) if self.symmetric else y)
+        self.steps = s @ self.B.T                         # rows B s_j
+        return self._candidates(s, self.steps, self.sigma)
 
     def tell(self, fitness: np.ndarray) -> None:
-        if not self.asked:
-            raise RuntimeError("tell() called without a pending ask()")
-        f = np.asarray(fitness, dtype=np.float64).ravel()
-        if f.size != self.k:
-            raise ValueError(f"expected {self.k} fitnesses, got {f.size}")
-        u = rank_values(f, self.utility_table, self.utility_offset)
-        a, b = fold_pairs(u) if self.symmetric else (u, u)
+        a, b = self._folded_weights(fitness, self.utility_table, self.utility_offset)
         s, y = self.directions, self.steps
         d = self.d
         if not self.B.flags.c_contiguous:
@@ -161,6 +132,4 @@ class XNES(Strategy):
         # G_B = Sᵀ diag(b) S − (Σb + G_σ) I
         self.B = times_lowrank_expm(self.B, s, b, sum_b + grad_sigma, 0.5 * self.eta_B,
                                     overwrite=True)
-        if self.wdecay:
-            self.theta = weight_decay(self.theta, self.eta_theta)
-        self.asked = False
+        self._decay(self.eta_theta)

@@ -1,0 +1,82 @@
+"""What CMA-ES, sNES and xNES share: λ, the symmetric and weight-decay switches, the
+centre θ, the bookkeeping of ask/tell and the mirrored fold of rank values.
+
+Each strategy only writes its own distribution: how a direction becomes a step
+(``_candidates``), and its update from the folded weights (``_folded_weights``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .esoptions import resolve_options, sample_count
+from .ranking import fold_pairs, rank_values
+from .sampling import mirror, pair_seed_ids, weight_decay
+from .strategy import Strategy
+
+__all__ = ["GaussianES"]
+
+
+class GaussianES(Strategy):
+    """Base of the Gaussian ESs with the paper's ``symmetric`` and ``wdecay`` options.
+
+    Sets ``o`` (resolved options), ``symmetric``, ``wdecay``, ``lam`` (directions per
+    generation), ``k`` (candidates: λ, or 2λ when symmetric), ``theta``, ``directions``
+    (the pending ask's standard-normal draws) and ``asked``.
+    """
+
+    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
+        super().__init__(x0, opts)
+        self.o = resolve_options(self.options, opts)
+        self.symmetric = bool(self.o["symmetric"])
+        self.wdecay = bool(self.o["wdecay"])
+        self.lam = sample_count(self.d, self.o["samplesize"])
+        self.k = 2 * self.lam if self.symmetric else self.lam
+        self.theta = self.x0.copy()
+        self.directions = np.zeros((self.lam, self.d))
+        self.asked = False
+
+    @classmethod
+    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any]) -> int:
+        o = resolve_options(cls.options, opts)
+        lam = sample_count(d, o["samplesize"])
+        return 2 * lam if o["symmetric"] else lam
+
+    @property
+    def center(self) -> np.ndarray:
+        return self.theta
+
+    def _candidates(self, directions: np.ndarray, steps: np.ndarray,
+                    scale: float | np.ndarray) -> np.ndarray:
+        """Record the pending ask and return θ + scale·(±)steps (mirrored pairs adjacent)."""
+        self.directions = directions
+        self.asked = True
+        self.seed_ids = pair_seed_ids(self.k, self.symmetric)
+        x = mirror(steps) if self.symmetric else steps * 1.0
+        x *= scale
+        x += self.theta
+        return x
+
+    def _folded_weights(self, fitness: np.ndarray, table: np.ndarray,
+                        offset: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """Rank values of the k candidates folded onto the λ directions: (a, b).
+
+        a_j weights terms linear in direction j, b_j terms quadratic in it; for a plain
+        population a = b = the values themselves.
+        """
+        if not self.asked:
+            raise RuntimeError("tell() called without a pending ask()")
+        f = np.asarray(fitness, dtype=np.float64).ravel()
+        if f.size != self.k:
+            raise ValueError(f"expected {self.k} fitnesses, got {f.size}")
+        values = rank_values(f, table, offset)
+        self.asked = False
+        return fold_pairs(values) if self.symmetric else (values, values)
+
+    def _decay(self, eta: float) -> None:
+        """Weight decay after the update (Algorithms A1–A3, lines 15–16), when enabled."""
+        if self.wdecay:
+            self.theta = weight_decay(self.theta, eta)
