@@ -3,7 +3,6 @@ normalisation protocol, non-finite handling, the id resolver and the .ini experi
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import gymnasium
@@ -358,9 +357,9 @@ def _ready_ini(tmp_path: Path, ini_name: str, overrides: dict[str, str]) -> Path
     return ini
 
 
-def _evolve(tmp_path: Path, ini: Path) -> np.ndarray:
+def _evolve(tmp_path: Path, ini: Path, *extra: str) -> np.ndarray:
     proc = run_script("es.py", "-f", str(ini), "-s", "1", "-o", str(tmp_path / "out"), "-q",
-                      cwd=tmp_path, timeout=600)
+                      *extra, cwd=tmp_path, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return np.load(tmp_path / "out" / "statS1.npy").reshape(-1, 6)
 
@@ -389,11 +388,10 @@ def test_pendulum_ini_runs_and_saved_genome_replays(tmp_path):
                                                                               abs=1e-3)
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("EVOROBOTPY3_SLOW_TESTS"),
-                    reason="about 0.3 M Pendulum steps; set EVOROBOTPY3_SLOW_TESTS=1")
 def test_pendulum_ini_improves_through_es(tmp_path):
-    stat = _evolve(tmp_path, _ready_ini(tmp_path, "pendulum.ini", {"maxmsteps": "0.3"}))
+    """0.3 M Pendulum steps (two workers: about 10 s on an idle 2-core machine)."""
+    stat = _evolve(tmp_path, _ready_ini(tmp_path, "pendulum.ini", {"maxmsteps": "0.3"}),
+                   "-w", "2")
     assert stat[-1, 2] > stat[0, 2] + 200
 
 
