@@ -116,7 +116,6 @@ class Run:
         self.clock = clock
         self.budget = int(round(exp.algo_opts["maxmsteps"] * 1e6))
         self.strategy: Strategy = exp.build_strategy(task.initial_genome(seeds.init_seed(seed)))
-        suffix_len = task.genome_suffix().size
         self.gen = 0
         self.steps = 0
         self.bestfit = -np.inf
@@ -132,7 +131,6 @@ class Run:
         self.invalid = 0
         self.elapsed_before = 0.0
         self.resumed = False
-        self._suffix_len = suffix_len
         #: polled after every generation; True stops the run cleanly (files saved).
         self.should_stop: Callable[[], bool] = lambda: False
 
