@@ -8,6 +8,7 @@ from conftest import ROOT, run_script
 STUDIES = {
     "rosenbrock": ("docs/results/rosenbrock/runs/rosenbrock", ["--test", "mann-whitney"]),
     "aggregation": ("docs/results/aggregation/runs/aggregation", []),
+    "hopper": ("docs/results/hopper/runs/hopper", []),
 }
 TABLES = ("tables.md", "tables.tex", "performance.csv", "param_size.csv", "runtime.csv",
           "spearman.csv", "pairwise_vs_base.csv", "pairwise_all.csv")
