@@ -44,13 +44,13 @@ setup(
         "matplotlib>=3.7",
         "scikit-posthocs>=0.9",
         "imageio>=2.31",
+        "imageio-ffmpeg>=0.4",
         "threadpoolctl>=3.1",
     ],
     extras_require={
         "test": ["pytest>=7", "pytest-xdist>=3", "ruff>=0.5", "cma>=3.3",
                  "pybullet-envs-gymnasium==0.6.0"],
         "mpi": ["mpi4py>=3.1", "mpich"],
-        "video": ["imageio-ffmpeg>=0.4"],
     },
     scripts=["bin/es.py", "bin/compare.py", "bin/plotstat.py", "bin/plotave.py"],
 )
