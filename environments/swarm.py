@@ -130,25 +130,23 @@ class SwarmTask(Task):
         """Network weights drawn with the ``winit`` rule of :mod:`evorobotpy3.net` (biases 0)."""
         return self.net.init_params(seed)
 
-    def episode_fitness(self, genome: np.ndarray, seed: int, episodes: int) -> np.ndarray:
-        """Fitness of each of the ``episodes`` episodes of a job with seed ``seed``."""
+    def _run(self, genome: np.ndarray, seed: int, episodes: int) -> tuple[np.ndarray, int]:
+        """Run the seeded episodes of one job in C: (fitness of each episode, total steps)."""
         genome = np.asarray(genome, dtype=np.float64).ravel()
         if genome.size != self.nparams:
             raise ValueError(f"genome has {genome.size} values, this experiment needs "
                              f"{self.nparams}")
         ep_seeds = [seeds.episode_seed(seed, e) for e in range(episodes)]
-        fit, _ = self.sim.evaluate(genome, ep_seeds, **self._c_kwargs())
-        return fit
+        return self.sim.evaluate(genome, ep_seeds, **self._c_kwargs())
+
+    def episode_fitness(self, genome: np.ndarray, seed: int, episodes: int) -> np.ndarray:
+        """Fitness of each of the ``episodes`` episodes of a job with seed ``seed``."""
+        return self._run(genome, seed, episodes)[0]
 
     def evaluate(self, genome: np.ndarray, seed: int, episodes: int,
                  collect: bool = False) -> EvalResult:
         """Run ``episodes`` seeded episodes in C; fitness = mean, steps = all env steps."""
-        genome = np.asarray(genome, dtype=np.float64).ravel()
-        if genome.size != self.nparams:
-            raise ValueError(f"genome has {genome.size} values, this experiment needs "
-                             f"{self.nparams}")
-        ep_seeds = [seeds.episode_seed(seed, e) for e in range(episodes)]
-        fit, steps = self.sim.evaluate(genome, ep_seeds, **self._c_kwargs())
+        fit, steps = self._run(genome, seed, episodes)
         if not np.all(np.isfinite(fit)):
             from evorobotpy3.policy import INVALID_FITNESS
 
