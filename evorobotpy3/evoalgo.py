@@ -32,7 +32,7 @@ from .options import Option
 from .strategy import Strategy
 from .task import Task
 
-__all__ = ["LOOP_OPTIONS", "Progress", "Run", "RunSummary", "NORM_EPISODE_SHARE"]
+__all__ = ["LOOP_OPTIONS", "PAPER_ES", "Progress", "Run", "RunSummary", "NORM_EPISODE_SHARE"]
 
 LOOP_OPTIONS: tuple[Option, ...] = (
     Option("maxmsteps", float, 1.0, "budget in millions of environment steps (every episode, "
@@ -302,11 +302,15 @@ class Run:
             self.stat.append(self.last_row)
 
 
+#: The ES families of the paper, each with the variants <ES>, <ES>_s, <ES>_wd, <ES>_swd.
+PAPER_ES = ("CMA-ES", "sNES", "xNES")
+
+
 def variant_label(algo: str, algo_opts: dict[str, Any]) -> str:
     """The paper's name of a variant: CMA-ES, CMA-ES_s, CMA-ES_wd, CMA-ES_swd, …"""
     sym = int(algo_opts.get("symmetric", 0) or 0) == 1
     wd = int(algo_opts.get("wdecay", 0) or 0) == 1
-    if algo not in ("CMA-ES", "sNES", "xNES"):
+    if algo not in PAPER_ES:
         return algo
     suffix = ("s" if sym else "") + ("wd" if wd else "")
     return f"{algo}_{suffix}" if suffix else algo

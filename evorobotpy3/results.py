@@ -18,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .evoalgo import PAPER_ES
+
 __all__ = [
     "ResultsError",
     "Run",
@@ -43,7 +45,7 @@ _RUN_JSON = re.compile(r"^runS(-?\d+)\.json$")
 _FIT_FILE = re.compile(r"^S(-?\d+)\.fit$")
 _STAT_FILE = re.compile(r"^statS(-?\d+)\.npy$")
 
-FAMILIES = ("CMA-ES", "sNES", "xNES")
+FAMILIES = PAPER_ES
 """The ES families of the paper; any other base algorithm belongs to the family 'others'."""
 
 

@@ -4,6 +4,7 @@ resume), post-evaluate.  Nothing here prints; messages go to a callback.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 from collections.abc import Callable, Iterator, Sequence
@@ -15,7 +16,7 @@ import numpy as np
 from . import runfiles, seeds
 from .config import Experiment
 from .evaluation import Evaluator, create_evaluator
-from .evoalgo import Progress, Run, RunSummary, variant_label
+from .evoalgo import LOOP_OPTIONS, PAPER_ES, Progress, Run, RunSummary, variant_label
 from .options import ConfigError
 from .task import Task
 
@@ -23,10 +24,10 @@ __all__ = ["PAPER_VARIANTS", "PostEvaluation", "describe", "evolve", "parse_vari
            "post_evaluate"]
 
 #: The paper's 12 variants (§2.4): every ES with/without symmetric sampling and weight decay.
-PAPER_VARIANTS = tuple(f"{es}{suffix}" for es in ("CMA-ES", "sNES", "xNES")
+PAPER_VARIANTS = tuple(f"{es}{suffix}" for es in PAPER_ES
                        for suffix in ("", "_s", "_wd", "_swd"))
 
-_VARIANT = re.compile(r"^(CMA-ES|sNES|xNES)(?:_(s|wd|swd))?$")
+_VARIANT = re.compile(rf"^({'|'.join(map(re.escape, PAPER_ES))})(?:_(s|wd|swd))?$")
 
 
 def parse_variants(text: str, exp: Experiment) -> list[tuple[str, Experiment]]:
@@ -61,13 +62,10 @@ def parse_variants(text: str, exp: Experiment) -> list[tuple[str, Experiment]]:
 
 
 def _loop_only(exp: Experiment) -> Experiment:
-    from .evoalgo import LOOP_OPTIONS
-
+    """A copy of ``exp`` whose [ALGO] values are only the loop's (budget, save interval)."""
     keep = {o.name for o in LOOP_OPTIONS}
-    copy = Experiment(exp.path, exp.environment, exp.algo, exp.strategy_cls, exp.task_spec,
-                      {k: v for k, v in exp.algo_opts.items() if k in keep},
-                      exp.policy_opts, exp.env_opts, exp.sources)
-    return copy
+    return dataclasses.replace(exp, algo_opts={k: v for k, v in exp.algo_opts.items()
+                                               if k in keep})
 
 
 def describe(exp: Experiment, task: Task) -> list[str]:
