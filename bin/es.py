@@ -102,24 +102,29 @@ class ProgressPrinter:
 
 
 class StopFlag:
-    """SIGINT/SIGTERM ask the run to stop after the current generation (files saved);
-    a second signal interrupts at once."""
+    """SIGINT/SIGTERM ask the run to stop after the current generation (files saved); a
+    second signal stops at once (the last save stays intact).  ``exit_code`` is the
+    shell's 128 + signal number: 130 for SIGINT, 143 for SIGTERM."""
 
     def __init__(self) -> None:
-        self.requested = False
+        self.signum: int | None = None
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._handle)
 
     def _handle(self, signum: int, frame: object) -> None:
-        if self.requested:
+        if self.signum is not None:
             raise KeyboardInterrupt
-        self.requested = True
+        self.signum = signum
         if IS_ROOT:
-            print(f"{PROG}: stopping after this generation (signal {signum}); "
+            print(f"{PROG}: {signal.Signals(signum).name}: stopping after this generation; "
                   "resume later with --resume", file=sys.stderr, flush=True)
 
     def __call__(self) -> bool:
-        return self.requested
+        return self.signum is not None
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + (self.signum or signal.SIGINT)
 
 
 def do_postevaluate(args: argparse.Namespace, exp) -> int:
@@ -144,18 +149,19 @@ def do_postevaluate(args: argparse.Namespace, exp) -> int:
     return 0
 
 
-def do_evolve(args: argparse.Namespace, exp) -> int:
+def do_evolve(args: argparse.Namespace, exp, stop: StopFlag) -> int:
     if args.nreplications < 1:
         return fail(f"-n must be at least 1, got {args.nreplications}")
     folder = Path(args.folder)
     variants = (runner.parse_variants(args.variants, exp) if args.variants
                 else [(None, exp)])
-    stop = StopFlag()
+    seeds = list(range(args.seed, args.seed + args.nreplications))
+    targets = [(label, variant, folder / label if label else folder)
+               for label, variant in variants]
+    for _label, variant, target in targets:  # every check before anything is written
+        runner.preflight(variant, target, seeds, check_folder=IS_ROOT)
     printer = ProgressPrinter(args.quiet)
-    seeds = range(args.seed, args.seed + args.nreplications)
-    for label, variant in variants:
-        target = folder / label if label else folder
-        target.mkdir(parents=True, exist_ok=True)
+    for label, variant, target in targets:
         if IS_ROOT:
             runner.write_experiment_ini(variant, target)
         if label:
@@ -171,15 +177,17 @@ def do_evolve(args: argparse.Namespace, exp) -> int:
                   f"{s.steps} steps, bestfit {s.bestfit:.4f} bestgfit {s.bestgfit:.4f}, "
                   f"{s.wall_time:.1f} s, files in {target}", flush=True)
             if outcome.status == "interrupted":
-                return fail("interrupted; continue with the same command plus --resume", 130)
+                return fail("interrupted; continue with the same command plus --resume",
+                            stop.exit_code)
         if stop():
-            return 130
+            return stop.exit_code
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     global IS_ROOT
     args = parse_args(sys.argv[1:] if argv is None else argv)
+    stop: StopFlag | None = None
     try:
         IS_ROOT = process_is_root()
         if not IS_ROOT:
@@ -194,14 +202,16 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.postevaluate:
             return do_postevaluate(args, exp)
-        return do_evolve(args, exp)
+        stop = StopFlag()
+        return do_evolve(args, exp, stop)
     except ConfigError as err:
         missing = _unavailable_hint(str(err))
         return fail(str(err) + missing)
     except (ValueError, RuntimeError, NotImplementedError, OSError) as err:
         return fail(str(err))
     except KeyboardInterrupt:
-        return fail("interrupted", 130)
+        code = stop.exit_code if stop is not None else 130
+        return fail("interrupted at once; the files of the last save are intact", code)
 
 
 def _unavailable_hint(message: str) -> str:

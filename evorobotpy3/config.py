@@ -29,9 +29,13 @@ from .registry import TaskSpec, get_strategy, get_task_spec
 from .strategy import Strategy
 from .task import Task
 
-__all__ = ["EXP_OPTIONS", "SECTIONS", "Experiment", "find_experiment_file", "load_experiment"]
+__all__ = ["EXP_OPTIONS", "RUN_LENGTH_OPTIONS", "SECTIONS", "Experiment",
+           "find_experiment_file", "load_experiment"]
 
 SECTIONS = ("EXP", "ALGO", "POLICY", "ENV")
+
+#: [ALGO] options that change how long a run lasts or how often it is saved, not its numbers.
+RUN_LENGTH_OPTIONS = frozenset({"maxmsteps", "saveeach"})
 
 EXP_OPTIONS: tuple[Option, ...] = (
     Option("environment", str, None, "task to solve: rosenbrock, aggregation, foraging, or any "
@@ -71,11 +75,22 @@ class Experiment:
         except ConfigError as err:
             raise err.located(file=self.path, section="ALGO") from None
 
+    def settings(self) -> dict[str, Any]:
+        """Every resolved value that decides the numbers of a run, as ``"[SECTION] name"``
+        → value.  Options that only decide how long a run goes or how often it is saved
+        (:data:`RUN_LENGTH_OPTIONS`) are left out: changing them keeps a checkpoint
+        resumable (``--resume`` with a larger ``maxmsteps`` extends a finished run)."""
+        out: dict[str, Any] = {"[EXP] environment": self.environment, "[EXP] algo": self.algo}
+        for section, values in (("ALGO", self.algo_opts), ("POLICY", self.policy_opts),
+                                ("ENV", self.env_opts)):
+            for name, value in _jsonable(values).items():
+                if not (section == "ALGO" and name in RUN_LENGTH_OPTIONS):
+                    out[f"[{section}] {name}"] = value
+        return out
+
     def fingerprint(self) -> str:
-        """A hash of the resolved settings; a checkpoint only resumes the same experiment."""
-        payload = json.dumps([self.environment, self.algo, _jsonable(self.algo_opts),
-                              _jsonable(self.policy_opts), _jsonable(self.env_opts)],
-                             sort_keys=True)
+        """A hash of :meth:`settings`; a checkpoint only resumes the same experiment."""
+        payload = json.dumps(self.settings(), sort_keys=True)
         return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
     def with_algo(self, algo_overrides: dict[str, Any], algo: str | None = None) -> Experiment:

@@ -17,6 +17,7 @@ what makes a resumed run, or a run on any number of workers, bit-identical.
 
 from __future__ import annotations
 
+import json
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,7 +33,8 @@ from .options import Option
 from .strategy import Strategy
 from .task import Task
 
-__all__ = ["LOOP_OPTIONS", "PAPER_ES", "Progress", "Run", "RunSummary", "NORM_EPISODE_SHARE"]
+__all__ = ["CHECKPOINT_FORMAT", "LOOP_OPTIONS", "NORM_EPISODE_SHARE", "PAPER_ES", "Progress",
+           "Run", "RunSummary"]
 
 LOOP_OPTIONS: tuple[Option, ...] = (
     Option("maxmsteps", float, 1.0, "budget in millions of environment steps (every episode, "
@@ -40,10 +42,20 @@ LOOP_OPTIONS: tuple[Option, ...] = (
            low=0.0, low_open=True),
     Option("statinterval", int, 1, "record a row of statS every N generations (the last "
            "generation is always recorded); > 1 keeps long cheap runs' files small", low=1),
-    Option("saveeach", float, 5.0, "minutes of wall-clock time between saves of the run files "
-           "and the checkpoint (0 = after every generation); they are also saved at the end",
+    Option("saveeach", float, 5.0, "longest wall-clock time, in minutes, between two saves of "
+           "the run files and the checkpoint (0 = after every generation); they are also saved "
+           "after the first generation, at the end, and after any generation when a save costs "
+           "under 1 % of the time since the last one (so long generations are all saved)",
            low=0.0),
 )
+
+#: Version of the checkpoint layout; a checkpoint of another version is refused.
+CHECKPOINT_FORMAT = 1
+
+#: A save happens as soon as its cost (the previous save's duration) is this share of the
+#: time since the last save, or less: crash losses stay near one generation on costly tasks
+#: while cheap tasks (Rosenbrock) are not slowed by constant writes.
+SAVE_COST_SHARE = 0.01
 
 #: Share of the generation's evaluation episodes that post-evaluation may spend collecting
 #: observation statistics (evorobotpy: 1 %).
@@ -131,13 +143,17 @@ class Run:
         self.invalid = 0
         self.elapsed_before = 0.0
         self.resumed = False
+        #: generation of the last successful save (0 = none yet)
+        self.saved_gen = 0
         #: polled after every generation; True stops the run cleanly (files saved).
         self.should_stop: Callable[[], bool] = lambda: False
 
     # ----------------------------------------------------------------- state / resume
     def _checkpoint_arrays(self, elapsed: float) -> dict[str, Any]:
         arrays: dict[str, Any] = {
+            "format": np.int64(CHECKPOINT_FORMAT), "seed": np.int64(self.seed),
             "fingerprint": np.array(self.exp.fingerprint()),
+            "settings": np.array(json.dumps(self.exp.settings(), sort_keys=True)),
             "gen": np.int64(self.gen), "steps": np.int64(self.steps),
             "bestfit": np.float64(self.bestfit), "bestgfit": np.float64(self.bestgfit),
             "bestsol": self.bestsol, "bestgsol": self.bestgsol,
@@ -154,18 +170,43 @@ class Run:
         return arrays
 
     def load_checkpoint(self) -> None:
-        """Restore the whole run state from the checkpoint file (``--resume``)."""
-        data = runfiles.load_checkpoint(self.paths.checkpoint)
-        if str(data.get("fingerprint", "")) != self.exp.fingerprint():
-            raise ValueError(f"{self.paths.checkpoint}: written by a different experiment "
-                             "(settings changed); refusing to resume")
+        """Restore the whole run state from the checkpoint file (``--resume``).
+
+        Refused, with a ValueError naming the reason, when the file is damaged, of another
+        format version, of another seed, or written with other settings (the changed
+        options are named)."""
+        path = self.paths.checkpoint
+        data = runfiles.load_checkpoint(path)
+        version = int(data["format"]) if "format" in data else 0
+        if version != CHECKPOINT_FORMAT:
+            raise ValueError(f"{path}: checkpoint format version {version}, this evorobotpy3 "
+                             f"reads version {CHECKPOINT_FORMAT}; finish the run with the "
+                             "version that wrote it, or start again with --force")
+        if int(data["seed"]) != self.seed:
+            raise ValueError(f"{path}: checkpoint of seed {int(data['seed'])}, not of seed "
+                             f"{self.seed}; refusing to resume")
+        if str(data["fingerprint"]) != self.exp.fingerprint():
+            raise ValueError(f"{path}: written with other settings ("
+                             + _settings_change(str(data["settings"]), self.exp.settings())
+                             + "); refusing to resume: restore the .ini, or use another -o "
+                             "folder or --force")
+        try:
+            self._restore(data)
+        except (KeyError, ValueError, TypeError) as err:
+            raise ValueError(f"{path}: checkpoint does not fit this experiment ({err}); "
+                             "refusing to resume") from None
+        self.evaluator.set_task_state(self.task.get_state())
+        self.resumed = True
+        self.saved_gen = self.gen
+
+    def _restore(self, data: dict[str, np.ndarray]) -> None:
         self.gen = int(data["gen"])
         self.steps = int(data["steps"])
         self.bestfit = float(data["bestfit"])
         self.bestgfit = float(data["bestgfit"])
         self.bestsol = data["bestsol"].astype(np.float64)
         self.bestgsol = data["bestgsol"].astype(np.float64)
-        self.stat = [row for row in data["stat"].astype(np.float64)]
+        self.stat = [row for row in data["stat"].astype(np.float64).reshape(-1, 6)]
         self.last_row = data["last_row"].astype(np.float64)
         self.norm_budget = float(data["norm_budget"])
         self.norm_collected = int(data["norm_collected"])
@@ -176,23 +217,51 @@ class Run:
         task_state = {k[len("task."):]: v for k, v in data.items() if k.startswith("task.")}
         if task_state:
             self.task.set_state(task_state)
-        self.evaluator.set_task_state(self.task.get_state())
-        self.resumed = True
+
+    def estimated_file_bytes(self) -> int:
+        """Disk space the run's files need at the end of the budget, with room for the
+        temporary copy of each atomic write (checked before the run starts)."""
+        state = sum(np.asarray(v).nbytes for v in self._checkpoint_arrays(0.0).values())
+        per_gen = self.strategy.evaluations_per_generation(self.task.nparams,
+                                                           self.exp.algo_opts)
+        steps_per_gen = max(1, per_gen * self.task.episodes)
+        rows = self.budget // steps_per_gen // self.stat_interval + 2
+        genomes = 2 * 8 * (self.task.nparams + self.task.genome_suffix().size)
+        return int(2 * (state + 2 * 48 * rows + 2 * genomes) + 65536)
 
     # ----------------------------------------------------------------- files
     def save(self, elapsed: float, finished: bool) -> None:
-        """Write every run file (rank 0 only), each atomically."""
+        """Write every run file (rank 0 only), each atomically, the checkpoint first.
+
+        A failed write (full disk, folder removed, …) raises :class:`runfiles.RunFileError`;
+        files already on disk stay as the previous save left them."""
         if not self.evaluator.is_root:
             return
         p = self.paths
-        runfiles.save_array(p.stat, np.asarray(self.stat, dtype=np.float64).ravel())
+        stat = list(self.stat)
+        if finished and self.gen % self.stat_interval:
+            stat.append(self.last_row)  # the last generation is always in statS
+        writes = [(p.checkpoint, lambda: runfiles.save_checkpoint(
+            p.checkpoint, self._checkpoint_arrays(elapsed))),
+            (p.stat, lambda: runfiles.save_array(
+                p.stat, np.asarray(stat, dtype=np.float64).ravel()))]
         if self.bestsol.size:
-            runfiles.save_array(p.best, self.bestsol)
+            writes.append((p.best, lambda: runfiles.save_array(p.best, self.bestsol)))
         if self.bestgsol.size:
-            runfiles.save_array(p.bestg, self.bestgsol)
-        runfiles.write_text(p.fit, self.fit_line() + "\n")
-        runfiles.write_json(p.json, self.summary_payload(elapsed, finished))
-        runfiles.save_checkpoint(p.checkpoint, self._checkpoint_arrays(elapsed))
+            writes.append((p.bestg, lambda: runfiles.save_array(p.bestg, self.bestgsol)))
+        writes += [(p.fit, lambda: runfiles.write_text(p.fit, self.fit_line() + "\n")),
+                   (p.json, lambda: runfiles.write_json(
+                       p.json, self.summary_payload(elapsed, finished)))]
+        for target, write in writes:
+            try:
+                write()
+            except OSError as err:
+                kept = (f"the files of generation {self.saved_gen} are intact"
+                        if self.saved_gen else "no generation had been saved yet")
+                raise runfiles.RunFileError(
+                    f"{target}: cannot write ({err.strerror or err}); {kept}; fix the cause, "
+                    "then continue with --resume") from None
+        self.saved_gen = self.gen
 
     def fit_line(self) -> str:
         """The S<seed>.fit line (evorobotpy format, plus task extras)."""
@@ -226,6 +295,7 @@ class Run:
         """Evolve until the step budget is spent; returns the final summary."""
         start = self.clock()
         last_save = start
+        save_cost = 0.0
         saveeach = self.exp.algo_opts["saveeach"] * 60.0
         while self.steps < self.budget:
             self.generation()
@@ -238,12 +308,14 @@ class Run:
                                        float(last[4]), float(last[5]), elapsed, self.invalid))
             if self.evaluator.agree_stop(self.should_stop()):  # collective under MPI
                 break
-            if now - last_save >= saveeach and self.steps < self.budget:
+            since = now - last_save
+            due = (since >= saveeach or not self.saved_gen
+                   or save_cost <= SAVE_COST_SHARE * since)
+            if due and self.steps < self.budget:
                 self.save(elapsed, finished=False)
-                last_save = now
+                last_save = self.clock()
+                save_cost = last_save - now
         finished = self.steps >= self.budget
-        if finished and self.gen % self.stat_interval:
-            self.stat.append(self.last_row.copy())
         elapsed = self.elapsed_before + self.clock() - start
         self.save(elapsed, finished=finished)
         return RunSummary(self.seed, self.gen, self.steps, self.bestfit, self.bestgfit,
@@ -256,9 +328,8 @@ class Run:
         ids = strategy.seed_ids
         job_seeds = seeds.candidate_seeds(self.seed, self.gen, ids.tolist())
         results = self.evaluator.evaluate(candidates, job_seeds, task.episodes)
-        fitness = np.array([r.fitness for r in results], dtype=np.float64)
+        fitness = self._finite_or_worst(results)
         self.steps += int(sum(r.steps for r in results))
-        self.invalid += int(sum(r.invalid for r in results))
         strategy.tell(fitness)
 
         best = int(np.argmax(fitness))
@@ -281,8 +352,7 @@ class Run:
                 tests, [seeds.test_seed(self.seed, t) for t in range(task.pepisodes)], 1,
                 collect)
             self.steps += int(sum(r.steps for r in test_results))
-            self.invalid += int(sum(r.invalid for r in test_results))
-            gfit = float(np.mean([r.fitness for r in test_results]))
+            gfit = float(np.mean(self._finite_or_worst(test_results)))
             collected = [r.norm_stats for r in test_results if r.norm_stats is not None]
             if collected:
                 norm_stats = np.sum(collected, axis=0)
@@ -295,11 +365,24 @@ class Run:
             task.update_normalization(norm_stats)
             self.evaluator.set_task_state(task.get_state())
         self.gen += 1
+        finite = fitness[np.isfinite(fitness)]
         self.last_row = np.array([self.steps, self.bestfit, self.bestgfit, bestsam,
-                                  float(np.mean(fitness)),
+                                  float(np.mean(finite)) if finite.size else -np.inf,
                                   float(np.mean(np.abs(strategy.center)))])
         if self.gen % self.stat_interval == 0:
             self.stat.append(self.last_row)
+
+
+    def _finite_or_worst(self, results: list) -> np.ndarray:
+        """Fitnesses of ``results``; a NaN or infinite one becomes −inf (ranked last by every
+        strategy, never better than a best so far) and is counted as an invalid episode
+        when the task has not counted it already."""
+        fitness = np.array([r.fitness for r in results], dtype=np.float64)
+        flagged = np.array([r.invalid for r in results], dtype=np.int64)
+        bad = ~np.isfinite(fitness)
+        self.invalid += int(flagged.sum() + np.count_nonzero(bad & (flagged == 0)))
+        fitness[bad] = -np.inf
+        return fitness
 
 
 #: The ES families of the paper, each with the variants <ES>, <ES>_s, <ES>_wd, <ES>_swd.
@@ -314,3 +397,19 @@ def variant_label(algo: str, algo_opts: dict[str, Any]) -> str:
         return algo
     suffix = ("s" if sym else "") + ("wd" if wd else "")
     return f"{algo}_{suffix}" if suffix else algo
+
+
+def _settings_change(saved_json: str, now: dict[str, Any]) -> str:
+    """What differs between the settings a checkpoint was written with and ``now``."""
+    try:
+        saved = json.loads(saved_json)
+    except ValueError:
+        return "settings changed"
+    changes = [f"{k} {saved[k]!r} -> {now[k]!r}" for k in sorted(set(saved) & set(now))
+               if saved[k] != now[k]]
+    changes += [f"{k} {saved[k]!r} -> absent" for k in sorted(set(saved) - set(now))]
+    changes += [f"{k} absent -> {now[k]!r}" for k in sorted(set(now) - set(saved))]
+    if not changes:
+        return "settings changed"
+    more = f", and {len(changes) - 3} more" if len(changes) > 3 else ""
+    return "changed: " + "; ".join(changes[:3]) + more

@@ -4,6 +4,7 @@ resume), post-evaluate.  Nothing here prints; messages go to a callback.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import re
@@ -20,8 +21,8 @@ from .evoalgo import LOOP_OPTIONS, PAPER_ES, Progress, Run, RunSummary, variant_
 from .options import ConfigError
 from .task import Task
 
-__all__ = ["PAPER_VARIANTS", "PostEvaluation", "describe", "evolve", "parse_variants",
-           "post_evaluate"]
+__all__ = ["PAPER_VARIANTS", "PostEvaluation", "describe", "evolve", "load_genome",
+           "parse_variants", "post_evaluate", "preflight"]
 
 #: The paper's 12 variants (§2.4): every ES with/without symmetric sampling and weight decay.
 PAPER_VARIANTS = tuple(f"{es}{suffix}" for es in PAPER_ES
@@ -100,12 +101,49 @@ class RunOutcome:
     summary: RunSummary | None
 
 
-def _finished(paths: runfiles.RunPaths, exp: Experiment) -> bool:
+def _run_payload(paths: runfiles.RunPaths) -> dict:
     try:
         payload = json.loads(paths.json.read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return False
-    return bool(payload.get("finished")) and payload.get("fingerprint") == exp.fingerprint()
+        return {}
+    return payload if isinstance(payload, dict) else {}
+
+
+def _budget(exp: Experiment) -> int:
+    return int(round(exp.algo_opts["maxmsteps"] * 1e6))
+
+
+def _finished(paths: runfiles.RunPaths, exp: Experiment) -> bool:
+    """The run of ``paths`` is complete for ``exp`` (same settings, budget reached)."""
+    payload = _run_payload(paths)
+    return (bool(payload.get("finished")) and payload.get("fingerprint") == exp.fingerprint()
+            and int(payload.get("steps", 0)) >= _budget(exp))
+
+
+def preflight(exp: Experiment, folder: Path, run_seeds: Sequence[int],
+              check_folder: bool = True) -> None:
+    """Everything that can fail before evolution starts, checked before anything is
+    written: the task and the strategy can be built from the settings, and the output
+    folder exists (it is created), is writable and has room for the runs' files.
+
+    Raises ConfigError (settings) or ValueError (folder)."""
+    task = exp.build_task()
+    try:
+        pending = [s for s in run_seeds if not _finished(runfiles.RunPaths(folder, s), exp)]
+        run = Run(exp, task, run_seeds[0] if run_seeds else 1, folder, _NoEvaluator())
+        if check_folder:
+            runfiles.check_output_folder(folder, run.estimated_file_bytes() * len(pending))
+    finally:
+        task.close()
+
+
+class _NoEvaluator:
+    """Stands in for an evaluator where a Run is only built to inspect it."""
+
+    is_root = True
+
+    def set_task_state(self, state: object) -> None:
+        pass
 
 
 def evolve(exp: Experiment, run_seeds: Sequence[int], folder: Path, workers: int = 1,
@@ -118,6 +156,8 @@ def evolve(exp: Experiment, run_seeds: Sequence[int], folder: Path, workers: int
 
     Existing runs are never overwritten silently: a finished run of the same experiment is
     skipped; an interrupted one needs ``resume`` (continue) or ``force`` (start again).
+    With ``resume``, finished replications are skipped, the interrupted one continues from
+    its checkpoint and those not begun start from the beginning.
     """
     folder = Path(folder)
     task = exp.build_task()
@@ -134,30 +174,58 @@ def evolve(exp: Experiment, run_seeds: Sequence[int], folder: Path, workers: int
                 notify(f"Seed {seed}: already finished in {folder}, skipped")
                 yield RunOutcome(seed, folder, "skipped", None)
                 continue
-            exists = paths.checkpoint.exists() or paths.stat.exists()
-            if exists and not (resume or force):
-                raise ConfigError(f"{folder}: seed {seed} has an unfinished run; use --resume "
-                                  "to continue it or --force to start it again")
-            if force and not resume and evaluator.is_root:
-                for stale in (paths.checkpoint, paths.json, paths.fit, paths.stat, paths.best,
-                              paths.bestg):
-                    stale.unlink(missing_ok=True)
-            task.set_state(fresh_state)
-            evaluator.set_task_state(task.get_state())
-            run = Run(exp, task, seed, folder, evaluator, progress)
-            run.should_stop = stop
-            if resume and paths.checkpoint.exists():
-                run.load_checkpoint()
-                notify(f"Seed {seed}: resuming at generation {run.gen}, {run.steps} steps")
-            summary = run.run()
-            status = "finished" if summary.steps >= run.budget else "interrupted"
-            yield RunOutcome(seed, folder, status, summary)
-            if status == "interrupted":
+            with _run_lock(paths, evaluator.is_root):
+                outcome = _one_run(exp, task, fresh_state, paths, evaluator, resume, force,
+                                   progress, notify, stop)
+            yield outcome
+            if outcome.status == "interrupted":
                 return
     finally:
         if own_evaluator:
             evaluator.close()
         task.close()
+
+
+def _run_lock(paths: runfiles.RunPaths, is_root: bool):
+    if not is_root:
+        return contextlib.nullcontext()
+    paths.folder.mkdir(parents=True, exist_ok=True)
+    return runfiles.RunLock(paths)
+
+
+def _one_run(exp: Experiment, task: Task, fresh_state: dict, paths: runfiles.RunPaths,
+             evaluator: Evaluator, resume: bool, force: bool,
+             progress: Callable[[Progress], None] | None, notify: Callable[[str], None],
+             stop: Callable[[], bool]) -> RunOutcome:
+    """One replication, with the run's lock held."""
+    seed, folder = paths.seed, paths.folder
+    if evaluator.is_root:
+        for output in paths.outputs:  # leftovers of a write cut short by SIGKILL
+            runfiles.remove_temporaries(output)
+    started = any(p.exists() for p in paths.outputs)
+    if started and not (resume or force):
+        payload = _run_payload(paths)
+        if payload.get("finished") and payload.get("fingerprint") == exp.fingerprint():
+            raise ConfigError(f"{folder}: seed {seed} finished {payload.get('steps')} steps; "
+                              f"maxmsteps now asks for {_budget(exp)}: use --resume to "
+                              "extend it or --force to start it again")
+        raise ConfigError(f"{folder}: seed {seed} has an unfinished run; use --resume "
+                          "to continue it or --force to start it again")
+    if force and not resume and evaluator.is_root:
+        for stale in paths.outputs:
+            stale.unlink(missing_ok=True)
+    task.set_state(fresh_state)
+    evaluator.set_task_state(task.get_state())
+    run = Run(exp, task, seed, folder, evaluator, progress)
+    run.should_stop = stop
+    if resume and paths.checkpoint.exists():
+        run.load_checkpoint()
+        notify(f"Seed {seed}: resuming at generation {run.gen}, {run.steps} steps")
+    elif resume:
+        notify(f"Seed {seed}: no checkpoint in {folder}, starting from the beginning")
+    summary = run.run()
+    status = "finished" if summary.steps >= run.budget else "interrupted"
+    return RunOutcome(seed, folder, status, summary)
 
 
 @dataclass
@@ -173,13 +241,22 @@ class PostEvaluation:
 
 
 def load_genome(task: Task, path: Path, folder: Path | None = None) -> np.ndarray:
-    """Load a saved genome (path as given, else inside ``folder``) and apply its suffix."""
+    """Load a saved genome (path as given, else inside ``folder``) and apply its suffix.
+
+    Refused with a ValueError: anything but a 1-D numeric .npy array, pickled objects,
+    a wrong length, and NaN or infinite values."""
     candidate = Path(path)
     if not candidate.exists() and folder is not None and (Path(folder) / path).exists():
         candidate = Path(folder) / path
     array = runfiles.load_array(candidate)
+    if array.ndim != 1:
+        raise ValueError(f"{candidate}: a genome is a 1-D array, this one has shape "
+                         f"{array.shape}")
+    bad = int(np.count_nonzero(~np.isfinite(array.astype(np.float64))))
+    if bad:
+        raise ValueError(f"{candidate}: {bad} of its {array.size} values are NaN or infinite")
     try:
-        return task.split_genome(array)
+        return task.split_genome(array.astype(np.float64))
     except ValueError as err:
         raise ValueError(f"{candidate}: {err}") from None
 

@@ -185,7 +185,8 @@ def test_resume_refuses_a_changed_experiment(tmp_path):
     changed = _ini(tmp_path, budget=0.004, saveeach=0.0,
                    text=OPENAI.replace("stepsize = 0.05", "stepsize = 0.07"), name="b.ini")
     proc = run_script("es.py", "-f", str(changed), "-o", str(tmp_path / "o"), "--resume")
-    assert proc.returncode == 2 and "different experiment" in proc.stderr
+    assert proc.returncode == 2 and "written with other settings" in proc.stderr
+    assert "[ALGO] stepsize 0.05 -> 0.07" in proc.stderr
 
 
 def test_genome_of_wrong_length_is_refused(tmp_path):
@@ -250,8 +251,8 @@ def test_sigterm_stops_cleanly_and_resume_completes_identically(tmp_path):
     time.sleep(0.3)
     proc.send_signal(signal.SIGTERM)
     out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "stopping after this generation" in err and "Traceback" not in err
+    assert proc.returncode == 143, err
+    assert "SIGTERM: stopping after this generation" in err and "Traceback" not in err
     payload = json.loads((part / "runS1.json").read_text())
     assert payload["finished"] is False and 0 < payload["steps"] < 80000
     resumed = run_script("es.py", "-f", str(ini), "-o", str(part), "--resume", "-q")

@@ -208,7 +208,7 @@ def test_cli_prints_once_and_sigterm_stops_every_rank(tmp_path):
     stdout, stderr = proc.communicate(timeout=120)  # a deadlock would time out here
     if proc.returncode == 0:  # the run ended before the signal landed: nothing to resume
         pytest.skip("the run finished before SIGTERM arrived")
-    assert proc.returncode == 130, stderr
+    assert proc.returncode == 143, stderr  # 128 + SIGTERM
     assert stdout.count("Seed 1: interrupted") == 1, stdout  # rank 0 only
     assert stderr.count("stopping after this generation") == 1, stderr
     assert stderr.count("interrupted; continue") == 1, stderr
