@@ -85,9 +85,14 @@ def _worker_main(conn: mpc.Connection, exp: Experiment, preload: Sequence[str]) 
                 importlib.import_module(module)
         task = exp.build_task()
     except Exception as err:
-        conn.send(("broken", f"{type(err).__name__}: {err}", traceback.format_exc()))
+        with contextlib.suppress(OSError):  # the parent may be gone already
+            conn.send(("broken", f"{type(err).__name__}: {err}", traceback.format_exc()))
         return
-    conn.send(("ready",))
+    try:
+        conn.send(("ready",))
+    except OSError:  # the parent died (SIGKILL) while this worker started
+        task.close()
+        return
     try:
         while True:
             try:
