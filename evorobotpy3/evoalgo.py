@@ -57,6 +57,11 @@ CHECKPOINT_FORMAT = 1
 #: while cheap tasks (Rosenbrock) are not slowed by constant writes.
 SAVE_COST_SHARE = 0.01
 
+#: Entries every checkpoint has (the strategy's and the task's come on top).
+_CHECKPOINT_KEYS = ("seed", "fingerprint", "settings", "gen", "steps", "bestfit", "bestgfit",
+                    "bestsol", "bestgsol", "stat", "last_row", "norm_budget",
+                    "norm_collected", "invalid", "elapsed")
+
 #: Share of the generation's evaluation episodes that post-evaluation may spend collecting
 #: observation statistics (evorobotpy: 1 %).
 NORM_EPISODE_SHARE = 0.01
@@ -177,11 +182,18 @@ class Run:
         options are named)."""
         path = self.paths.checkpoint
         data = runfiles.load_checkpoint(path)
-        version = int(data["format"]) if "format" in data else 0
+        if "format" not in data or data["format"].shape != ():
+            raise ValueError(f"{path}: not an evorobotpy3 checkpoint (no format version); "
+                             "refusing to resume")
+        version = int(data["format"])
         if version != CHECKPOINT_FORMAT:
             raise ValueError(f"{path}: checkpoint format version {version}, this evorobotpy3 "
                              f"reads version {CHECKPOINT_FORMAT}; finish the run with the "
                              "version that wrote it, or start again with --force")
+        missing = [k for k in _CHECKPOINT_KEYS if k not in data]
+        if missing:
+            raise ValueError(f"{path}: incomplete checkpoint (no {', '.join(missing)}); "
+                             "refusing to resume")
         if int(data["seed"]) != self.seed:
             raise ValueError(f"{path}: checkpoint of seed {int(data['seed'])}, not of seed "
                              f"{self.seed}; refusing to resume")

@@ -35,6 +35,9 @@ __all__ = ["RunFileError", "RunLock", "RunPaths", "atomic_write_bytes", "check_o
            "load_array", "load_checkpoint", "remove_temporaries", "save_array",
            "save_checkpoint", "write_json", "write_text"]
 
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+
 NPY_MAGIC = b"\x93NUMPY"
 ZIP_MAGIC = b"PK\x03\x04"
 
@@ -66,6 +69,7 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_UMASK)  # the permissions of a plainly created file, not 0600
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
@@ -173,10 +177,18 @@ def load_checkpoint(path: Path) -> dict[str, np.ndarray]:
     Every member is read in full, so the zip CRC catches damaged bytes as well as a
     truncated file."""
     try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
+        with open(path, "rb") as handle:
+            head = handle.read(len(ZIP_MAGIC))
     except FileNotFoundError:
         raise ValueError(f"{path}: no checkpoint to resume from") from None
+    except OSError as err:
+        raise ValueError(f"{path}: unreadable checkpoint ({err.strerror})") from None
+    if head != ZIP_MAGIC:
+        raise ValueError(f"{path}: not a checkpoint (an .npz archive); delete it and start "
+                         "again with --force, or restore it from a copy")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {k: data[k] for k in data.files}
     except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as err:
         raise ValueError(f"{path}: damaged checkpoint ({err}); delete it and start again "
                          "with --force, or restore it from a copy") from None
