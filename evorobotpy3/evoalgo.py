@@ -236,7 +236,9 @@ class Run:
         state = sum(np.asarray(v).nbytes for v in self._checkpoint_arrays(0.0).values())
         per_gen = self.strategy.evaluations_per_generation(self.task.nparams,
                                                            self.exp.algo_opts)
-        steps_per_gen = max(1, per_gen * self.task.episodes)
+        # episodes are assumed to last a tenth of their maximum on average (early robots fall)
+        episode = max(1, int(getattr(self.task, "maxsteps", 1)) // 10)
+        steps_per_gen = max(1, per_gen * self.task.episodes * episode)
         rows = self.budget // steps_per_gen // self.stat_interval + 2
         genomes = 2 * 8 * (self.task.nparams + self.task.genome_suffix().size)
         return int(2 * (state + 2 * 48 * rows + 2 * genomes) + 65536)
