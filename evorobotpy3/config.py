@@ -152,6 +152,7 @@ def _algo_schema(strategy_cls: type[Strategy]) -> dict[str, Option]:
 def _read(path: Path) -> configparser.ConfigParser:
     parser = configparser.ConfigParser(interpolation=None, inline_comment_prefixes=("#", ";"),
                                        strict=True, empty_lines_in_values=False)
+    parser.optionxform = str  # keep the case: eta_B, and Gymnasium keyword arguments
     try:
         with open(path, encoding="utf-8") as handle:
             parser.read_file(handle)
@@ -182,7 +183,13 @@ def _parse_section(parser: configparser.ConfigParser, path: str, section: str,
         sources[(section, name)] = "default"
     if not parser.has_section(section):
         return values
-    for name, text in parser.items(section):
+    by_lower = {n.lower(): n for n in schema}  # names match whatever their case
+    given: set[str] = set()
+    for raw_name, text in parser.items(section):
+        name = by_lower.get(raw_name.lower(), raw_name)
+        if name in given:
+            raise ConfigError("option given twice (names ignore case)", path, section, name)
+        given.add(name)
         if name not in schema:
             if not schema:
                 raise ConfigError(f"unknown option: {context} takes no [{section}] options",

@@ -137,3 +137,15 @@ def test_options_reference_is_in_sync():
     committed = (ROOT / "docs" / "options.md").read_text(encoding="utf-8")
     assert committed == render_options_reference(environments.BUILTIN_TASKS), (
         "docs/options.md is stale: run python bin/options_doc.py > docs/options.md")
+
+
+@pytest.mark.parametrize("algo", ["CMA-ES", "sNES", "xNES", "OpenAI-ES", "hillclimber"])
+def test_written_experiment_ini_reloads_to_the_same_settings(algo, write_ini, tmp_path):
+    """A result folder's experiment.ini (every resolved value, mixed-case names such as
+    xNES's eta_B included) loads back to the same experiment."""
+    from evorobotpy3.runner import write_experiment_ini
+
+    exp = load_experiment(str(write_ini(f"[EXP]\nenvironment = rosenbrock\nalgo = {algo}\n")))
+    written = write_experiment_ini(exp, tmp_path / "out")
+    again = load_experiment(str(written))
+    assert again.settings() == exp.settings() and again.algo_opts == exp.algo_opts
