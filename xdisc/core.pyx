@@ -12,7 +12,7 @@ import numpy as np
 cimport numpy as cnp
 from libc.stdint cimport uint64_t
 
-from xdisc.fastmath cimport fast_asin, fast_atan2
+from xdisc.fastmath cimport exp_tab_entry, fast_asin, fast_atan2, tanh_rows, vexp_usable
 from xdisc.network cimport (
     NET_FEEDFORWARD, NET_FULLY_RECURRENT, Net, net_activate, net_reset, net_step,
 )
@@ -51,6 +51,7 @@ cdef class Simulator:
     cdef readonly double arena, fov, cam_range, nest_bonus, kdist
     cdef dict _buf
     cdef cnp.ndarray _actions
+    cdef int _vexp
 
     def __init__(self, str task="aggregation", int nrobots=10, int maxsteps=1000,
                  double arena=5000.0, double fov=90.0, double cam_range=1000.0,
@@ -90,6 +91,7 @@ cdef class Simulator:
         b.update(build_tables())
         self._buf = b
         self._actions = np.zeros((n, NOUTPUTS))
+        self._vexp = vexp_usable()
         cdef World* w = &self.w
         w.task = TASKS[task]
         w.n = n
@@ -187,6 +189,19 @@ cdef class Simulator:
         return self._buf["obs"].copy()
 
     @property
+    def vector_tanh(self):
+        """Whether the fused network computes tanh on 4 lanes (AVX2 + FMA, libm-identical).
+
+        True when this CPU and libm allow it (checked at construction); can be set to False
+        (and back) to compare with the scalar calls.
+        """
+        return bool(self._vexp)
+
+    @vector_tanh.setter
+    def vector_tanh(self, value):
+        self._vexp = vexp_usable() if value else 0
+
+    @property
     def step_count(self):
         return self.w.step
 
@@ -281,7 +296,7 @@ cdef class Simulator:
         bias_t, wt_t = transpose_params(p.reshape(nsets, per_set), layout)
         nneurons = layout["nneurons"]
         act = np.zeros((self.nrobots, nneurons))
-        netin = np.zeros(max(nneurons, 16) + 16)
+        netin = np.zeros(self.nrobots * max(nneurons, 16) + 16)
         seeds_arr = np.asarray([int(s) & 0xFFFFFFFFFFFFFFFF for s in seeds], dtype=np.uint64)
         cdef int neps = seeds_arr.shape[0]
         fit = np.zeros(neps)
@@ -304,6 +319,7 @@ cdef class Simulator:
         net.wt = dptr(wt_t)
         net.act = dptr(act)
         net.netin = dptr(netin)
+        net.vexp = self._vexp
         cdef World* w = &self.w
         cdef double* actions = dptr(self._actions)
         cdef double* fitp = dptr(fit)
@@ -386,6 +402,30 @@ def transpose_params(sets, layout):
             off += npost * npre
             out += table.size
     return np.ascontiguousarray(bias_t), np.ascontiguousarray(wt_t)
+
+
+def tanh_blocks(t, bint lanes):
+    """The network's tanh over an array: on 4 lanes (``lanes``, if usable here) or scalar."""
+    cdef cnp.ndarray tt = np.ascontiguousarray(t, dtype=np.float64).ravel()
+    out = np.empty(tt.shape[0])
+    cdef int use = vexp_usable() if lanes else 0
+    cdef Py_ssize_t k, m
+    cdef double* pt = dptr(tt)
+    cdef double* po = dptr(out)
+    for k in range(0, tt.shape[0], 16):
+        m = min(16, tt.shape[0] - k)
+        tanh_rows(pt + k, 0, po + k, 0, m, 1, use)
+    return out
+
+
+def exp_table():
+    """The (256,) uint64 table of the 4-lane exp (fastmath.pxd), for tests."""
+    out = np.empty(256, dtype=np.uint64)
+    cdef uint64_t* po = <uint64_t*>cnp.PyArray_DATA(out)
+    cdef int k
+    for k in range(256):
+        po[k] = exp_tab_entry(k)
+    return out
 
 
 def fast_math(y, x, t):

@@ -8,14 +8,15 @@ so that the inner loop runs over post-synaptic neurons with independent accumula
 compiler vectorises it without reordering any sum.  Each net input is
 ``(sum_i w_i a_i) + bias`` in increasing ``i`` order.  Activations: 1 logistic as
 ``0.5 + 0.5 tanh(x/2)``, 2 tanh as ``(1 - e^(-2|x|))/(1 + e^(-2|x|))`` with the sign of x
-(within 2.3e-16 of ``np.tanh``; libm's ``tanh`` is about 3x slower), 3 linear, 4 binary
-(``x >= 0.5``).  The sums differ from numpy's BLAS sums by rounding only.
+(within 2.3e-16 of ``np.tanh``; libm's ``tanh`` is about 3x slower; computed for all robots
+at once, on 4 lanes with a libm-identical exp where the CPU allows: ``fastmath.tanh_rows``),
+3 linear, 4 binary (``x >= 0.5``).  The sums differ from numpy's BLAS sums by rounding only.
 Header-only.
 """
 
 from libc.math cimport exp, fabs
 
-from xdisc.fastmath cimport dense_block
+from xdisc.fastmath cimport dense_block, tanh_rows
 
 cdef enum:
     NET_FEEDFORWARD = 0
@@ -35,6 +36,7 @@ cdef struct Net:
     double* wt                     # (nsets, set_weights) transposed blocks
     double* act                    # (nrobots, nneurons)
     double* netin                  # scratch, nneurons
+    int vexp                       # tanh on 4 lanes (fastmath: xd_vexp_usable)
 
 
 cdef inline double fast_tanh(double x) noexcept nogil:
@@ -57,6 +59,17 @@ cdef inline double net_activate(double x, int code) noexcept nogil:
     return 1.0 if x >= 0.5 else -1.0
 
 
+cdef inline void net_activate_block(const double* z, double* out, int count, int code,
+                                    int vexp) noexcept nogil:
+    """out[j] = activation(z[j]) for j < count; tanh in blocks (4 lanes when ``vexp``)."""
+    cdef int j
+    if code == 2:
+        tanh_rows(z, 0, out, 0, count, 1, vexp)
+    else:
+        for j in range(count):
+            out[j] = net_activate(z[j], code)
+
+
 cdef inline void net_step(Net* n, const double* obs, int obs_stride,
                           double* actions) noexcept nogil:
     """One synchronous update of every robot: obs (nrobots x obs_stride) -> actions (x no)."""
@@ -65,35 +78,55 @@ cdef inline void net_step(Net* n, const double* obs, int obs_stride,
     cdef const double* wt
     cdef const double* b
     cdef double* z = n.netin
+    cdef double* zr
+    if n.arch == NET_FULLY_RECURRENT:
+        # every robot's net inputs first (z row r at z + r * stride_rec), then the
+        # activations of all robots in one pass: the same operations, grouped
+        nrec = n.nneurons - n.ni
+        for r in range(n.nrobots):
+            act = n.act + r * n.nneurons
+            wt = n.wt + (r if n.nsets > 1 else 0) * n.set_weights
+            b = n.bias + (r if n.nsets > 1 else 0) * n.set_bias
+            zr = z + r * n.stride_rec
+            for i in range(n.ni):
+                act[i] = obs[r * obs_stride + i]
+            dense_block(wt, act, n.nneurons, n.stride_rec, zr)
+            for j in range(nrec):
+                zr[j] = zr[j] + b[j]
+        if n.afun == n.ofun and n.afun == 2:
+            tanh_rows(z, n.stride_rec, n.act + n.ni, n.nneurons, nrec, n.nrobots, n.vexp)
+        else:
+            for r in range(n.nrobots):
+                act = n.act + r * n.nneurons
+                zr = z + r * n.stride_rec
+                net_activate_block(zr, act + n.ni, n.nh, n.afun, n.vexp)
+                net_activate_block(zr + n.nh, act + n.ni + n.nh, nrec - n.nh, n.ofun, n.vexp)
+        for r in range(n.nrobots):
+            act = n.act + r * n.nneurons
+            for j in range(n.no):
+                actions[r * n.no + j] = act[n.nneurons - n.no + j]
+        return
     for r in range(n.nrobots):
         act = n.act + r * n.nneurons
         wt = n.wt + (r if n.nsets > 1 else 0) * n.set_weights
         b = n.bias + (r if n.nsets > 1 else 0) * n.set_bias
         for i in range(n.ni):
             act[i] = obs[r * obs_stride + i]
-        if n.arch == NET_FULLY_RECURRENT:
-            nrec = n.nneurons - n.ni
-            dense_block(wt, act, n.nneurons, n.stride_rec, z)
-            for j in range(nrec):
-                z[j] = z[j] + b[j]
+        # feed-forward: layer by layer
+        first = 0          # index of the first neuron of the source layer
+        npre = n.ni
+        for l in range(n.nlayers):
+            dense_block(wt, act + first, npre, n.stride_h, z)
+            wt = wt + npre * n.stride_h
             for j in range(n.nh):
-                act[n.ni + j] = net_activate(z[j], n.afun)
-            for j in range(n.nh, nrec):
-                act[n.ni + j] = net_activate(z[j], n.ofun)
-        else:
-            first = 0          # index of the first neuron of the source layer
-            npre = n.ni
-            for l in range(n.nlayers):
-                dense_block(wt, act + first, npre, n.stride_h, z)
-                wt = wt + npre * n.stride_h
-                for j in range(n.nh):
-                    act[n.ni + l * n.nh + j] = net_activate(z[j] + b[l * n.nh + j], n.afun)
-                first = n.ni + l * n.nh
-                npre = n.nh
-            dense_block(wt, act + first, npre, n.stride_o, z)
-            for j in range(n.no):
-                act[n.nneurons - n.no + j] = net_activate(z[j] + b[n.nlayers * n.nh + j],
-                                                          n.ofun)
+                z[j] = z[j] + b[l * n.nh + j]
+            net_activate_block(z, act + n.ni + l * n.nh, n.nh, n.afun, n.vexp)
+            first = n.ni + l * n.nh
+            npre = n.nh
+        dense_block(wt, act + first, npre, n.stride_o, z)
+        for j in range(n.no):
+            z[j] = z[j] + b[n.nlayers * n.nh + j]
+        net_activate_block(z, act + n.nneurons - n.no, n.no, n.ofun, n.vexp)
         for j in range(n.no):
             actions[r * n.no + j] = act[n.nneurons - n.no + j]
 
