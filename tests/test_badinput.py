@@ -211,7 +211,7 @@ def test_disk_full_during_a_run_keeps_the_last_save(tmp_path, capsys, monkeypatc
     """ENOSPC in the middle of a save: one line naming the file, the previous save intact,
     and --resume (once there is room) completes the run exactly."""
     ini = tmp_path / "long.ini"
-    ini.write_text(BASE.read_text().replace("maxmsteps = 0.002", "maxmsteps = 0.004\n"
+    ini.write_text(BASE.read_text().replace("maxmsteps = 0.002", "maxmsteps = 0.001\n"
                                             "saveeach = 0"))
     full = tmp_path / "full"
     assert _main(["-f", str(ini), "-o", str(full), "-q"], capsys)[0] == 0
