@@ -12,9 +12,26 @@ field of view ``[-half, half]`` (relative to the heading, counter-clockwise posi
 sectors: 0 = right ``[-half, 0]``, 1 = left ``[0, half]``.  Header-only.
 """
 
-from libc.math cimport M_PI, fabs, floor, fmax, fmin, sqrt
+from libc.math cimport M_PI, fabs, floor, sqrt
 
 from xdisc.fastmath cimport fast_asin, fast_atan2
+
+cdef extern from *:
+    """
+    #include <math.h>
+    /* fmax/fmin as libm computes them on x86-64 (maxsd/minsd for ordered operands), inline;
+       NaN operands go to libm */
+    static inline double xd_fmax(double x, double y) {
+        if (x != x || y != y) return fmax(x, y);
+        return x > y ? x : y;
+    }
+    static inline double xd_fmin(double x, double y) {
+        if (x != x || y != y) return fmin(x, y);
+        return x < y ? x : y;
+    }
+    """
+    double fmax "xd_fmax" (double x, double y) noexcept nogil
+    double fmin "xd_fmin" (double x, double y) noexcept nogil
 
 cdef enum:
     CAM_S0_RED = 0

@@ -85,8 +85,8 @@ cdef class Simulator:
             "obs": np.zeros((n, self.ninputs)), "nb_idx": np.zeros(n * n, np.intc),
             "nb_d2": np.zeros(n * n), "nb_ang": np.zeros(n * n), "nb_count": np.zeros(n, np.intc),
             "occ_lo": np.zeros(n + 1), "occ_hi": np.zeros(n + 1),
-            "cam_idx": np.zeros(n, np.intc), "cam_d2": np.zeros(n), "cam_lx": np.zeros(n),
-            "cam_ly": np.zeros(n), "cam_ang": np.zeros(n),
+            "cam_idx": np.zeros(n, np.intc), "cam_d2": np.zeros(n), "cam_d": np.zeros(n),
+            "cam_lx": np.zeros(n), "cam_ly": np.zeros(n), "cam_ang": np.zeros(n),
         }
         b.update(build_tables())
         self._buf = b
@@ -129,6 +129,7 @@ cdef class Simulator:
         w.nb_count = <int*>cnp.PyArray_DATA(b["nb_count"])
         w.cam_idx = <int*>cnp.PyArray_DATA(b["cam_idx"])
         w.cam_d2 = dptr(b["cam_d2"])
+        w.cam_d = dptr(b["cam_d"])
         w.cam_lx = dptr(b["cam_lx"])
         w.cam_ly = dptr(b["cam_ly"])
         w.cam_ang = dptr(b["cam_ang"])

@@ -86,6 +86,7 @@ cdef struct World:
     int* nb_count
     int* cam_idx                    # (n,) camera candidates of one robot, nearest first
     double* cam_d2
+    double* cam_d                   # distances (sqrt of cam_d2)
     double* cam_lx
     double* cam_ly
     double* cam_ang
@@ -348,12 +349,14 @@ cdef inline void sense_all(World* w) noexcept nogil:
             m = nc - 1
             while m >= 0 and w.cam_d2[m] > dd[k]:
                 w.cam_d2[m + 1] = w.cam_d2[m]
+                w.cam_d[m + 1] = w.cam_d[m]
                 w.cam_idx[m + 1] = w.cam_idx[m]
                 w.cam_lx[m + 1] = w.cam_lx[m]
                 w.cam_ly[m + 1] = w.cam_ly[m]
                 w.cam_ang[m + 1] = w.cam_ang[m]
                 m -= 1
             w.cam_d2[m + 1] = dd[k]
+            w.cam_d[m + 1] = d
             w.cam_idx[m + 1] = j
             w.cam_lx[m + 1] = lx
             w.cam_ly[m + 1] = ly
@@ -364,7 +367,7 @@ cdef inline void sense_all(World* w) noexcept nogil:
             if nocc == 1 and w.occ_lo[0] <= -w.fov_half and w.occ_hi[0] >= w.fov_half:
                 break                       # the whole field is covered by nearer robots
             j = w.cam_idx[k]
-            nocc = cam_robot(w.cam_lx[k], w.cam_ly[k], sqrt(w.cam_d2[k]),
+            nocc = cam_robot(w.cam_lx[k], w.cam_ly[k], w.cam_d[k],
                              w.cam_ang[k] - w.th[i], w.cth[j] * ch + w.sth[j] * sh,
                              w.sth[j] * ch - w.cth[j] * sh, w.red[j], w.blue[j], R,
                              w.fov_half, w.occ_lo, w.occ_hi, nocc, o + IR_UNITS)
