@@ -49,21 +49,18 @@ needs_mpi = pytest.mark.skipif(
     reason="needs mpi4py and mpiexec (pip install mpich mpi4py)")
 
 
-def _blas_threads() -> str:
-    """BLAS threads of this process: the ranks must use as many, since the serial
-    reference runs here and multi-threaded BLAS may round the strategy's math differently."""
-    from threadpoolctl import threadpool_info
+def _serial(exp, folder: Path) -> None:
+    """The serial reference run, with one BLAS thread like the ranks (and like bin/es.py):
+    multi-threaded BLAS may round the strategy's linear algebra differently."""
+    from threadpoolctl import threadpool_limits
 
-    counts = {str(lib["num_threads"]) for lib in threadpool_info()
-              if lib.get("user_api") == "blas"}
-    return counts.pop() if len(counts) == 1 else "1"
+    with threadpool_limits(limits=1):
+        list(runner.evolve(exp, [1], folder))
 
 
 def _env() -> dict[str, str]:
     env = dict(os.environ)
-    threads = _blas_threads()
-    env.update({"OPENBLAS_NUM_THREADS": threads, "OMP_NUM_THREADS": threads,
-                "MKL_NUM_THREADS": threads,
+    env.update({"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
                 "PYTHONPATH": os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])})
     return env
 
@@ -153,7 +150,7 @@ def test_not_under_mpi_without_a_launcher(monkeypatch):
 def test_run_files_identical_on_any_number_of_ranks(mpi_runs, tmp_path, workload, label,
                                                     algo_opts):
     exp = load_experiment(str(pt.write_experiment(tmp_path, workload, algo_opts)))
-    list(runner.evolve(exp, [1], tmp_path / "serial"))
+    _serial(exp, tmp_path / "serial")
     serial = pt.run_file_bytes(tmp_path / "serial")
     assert len(serial) == len(pt.RUN_FILES)
     for ranks, out in mpi_runs.items():

@@ -24,6 +24,7 @@ import numpy as np
 import paralleltasks as pt
 import pytest
 from conftest import BIN, ROOT
+from threadpoolctl import threadpool_limits
 
 from evorobotpy3 import runfiles, runner
 from evorobotpy3.config import load_experiment
@@ -60,9 +61,10 @@ def _write_ini(folder: Path, opts: dict, budget: float, saveeach: float) -> Path
 
 
 def _reference(ini: Path, folder: Path, seeds: list[int]) -> dict[int, dict[str, bytes]]:
-    """Uninterrupted serial runs, in this process."""
+    """Uninterrupted serial runs, in this process, with one BLAS thread like bin/es.py."""
     exp = load_experiment(str(ini))
-    outcomes = list(runner.evolve(exp, seeds, folder))
+    with threadpool_limits(limits=1):
+        outcomes = list(runner.evolve(exp, seeds, folder))
     assert all(o.status == "finished" for o in outcomes)
     return {s: pt.run_file_bytes(folder, s) for s in seeds}
 
