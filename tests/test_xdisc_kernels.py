@@ -1,8 +1,10 @@
 """xdisc's vector kernels give bit-identical results to the scalar code they replace.
 
-The fused network computes tanh on 4 lanes (AVX2 + FMA) with an exp that repeats glibc's
-``exp`` operation by operation; these tests check the lanes against the scalar path and
-libm, the exp table against its definition, and whole episodes with the lanes on and off.
+The fused network computes tanh on 4 or 8 lanes (AVX2 + FMA, AVX-512) with an exp that
+repeats glibc's ``exp`` operation by operation, and two robots' sums at once (AVX-512); the
+camera's trigonometry runs on 4 lanes (AVX2).  These tests check the lanes against the
+scalar path and libm, the exp table against its definition, and whole episodes and sensing
+with the lanes on and off.
 """
 
 import math
@@ -27,10 +29,11 @@ def _tanh_inputs():
                            rng.uniform(-20.0, 20.0, 100_000)])
 
 
-def test_lane_tanh_equals_scalar_tanh_bit_for_bit():
+@pytest.mark.parametrize("width", [4, 8])
+def test_lane_tanh_equals_scalar_tanh_bit_for_bit(width):
     t = _tanh_inputs()
     scalar = core.tanh_blocks(t, False)
-    lanes = core.tanh_blocks(t, True)
+    lanes = core.tanh_blocks(t, True, width)
     assert np.array_equal(_bits(scalar), _bits(lanes))
     finite = np.isfinite(t)
     assert np.abs(scalar[finite] - np.tanh(t[finite])).max() < 5e-16
@@ -68,3 +71,64 @@ def test_episodes_identical_with_lanes_on_and_off(task, arch):
         fit_off, steps_off = sim.evaluate(params, [3, 4], architecture=arch)
         assert steps_on == steps_off
         assert np.array_equal(_bits(fit_on), _bits(fit_off))
+
+
+def _camera_inputs():
+    rng = np.random.default_rng(11)
+    m = 40_000
+    d = np.concatenate([rng.uniform(170.0, 1000.0, m), rng.uniform(1e-3, 170.0, 2000),
+                        [85.0, 170.0, 1e-300, 0.0]])
+    k = d.shape[0]
+    ang = rng.uniform(-np.pi, np.pi, k)
+    lx, ly = d * np.cos(ang), d * np.sin(ang)
+    lx[:50], ly[50:100] = 0.0, -0.0                       # on the axes, both zeros
+    lx[-1] = ly[-1] = 0.0
+    head = rng.uniform(-np.pi, np.pi, k)
+    bearing = np.where(rng.random(k) < 0.5, ang + rng.integers(-2, 3, k) * 2 * np.pi, 1e9)
+    return lx, ly, d, bearing, np.cos(head), np.sin(head)
+
+
+def test_camera_lanes_equal_scalar_bit_for_bit():
+    args = _camera_inputs()
+    scalar = core.camera_trig(*args, False)
+    lanes = core.camera_trig(*args, True)
+    for a, b in zip(scalar, lanes, strict=True):
+        assert np.array_equal(_bits(a), _bits(b))
+    beta, alpha = scalar[1:3]
+    ok = args[2] > 0
+    assert np.abs(alpha[ok] - np.arcsin(np.minimum(85.0 / args[2][ok], 1.0))).max() < 3e-13
+    assert np.abs(beta).max() <= np.pi + 1e-12
+
+
+@pytest.mark.parametrize("task", ["aggregation", "foraging"])
+def test_sensing_identical_with_camera_lanes_on_and_off(task):
+    sim = Simulator(task, nrobots=12, maxsteps=10)
+    rng = np.random.default_rng(5)
+    for trial in range(300):
+        spread = 300.0 if trial % 3 else 1200.0
+        poses = np.column_stack([2500 + rng.uniform(-spread, spread, 12),
+                                 2500 + rng.uniform(-spread, spread, 12),
+                                 rng.uniform(0, 2 * np.pi, 12)])
+        sim.set_poses(poses)
+        sim.set_leds(rng.random(12) < 0.5, rng.random(12) < 0.5)
+        sim.vector_sensing = True
+        on = sim.sense()
+        sim.vector_sensing = False
+        off = sim.sense()
+        assert np.array_equal(_bits(on), _bits(off))
+
+
+@pytest.mark.parametrize("task", ["aggregation", "foraging"])
+@pytest.mark.parametrize("nrobots,heterogeneous", [(10, 0), (7, 0), (5, 1)])
+def test_episodes_identical_with_every_lane_kernel_on_and_off(task, nrobots, heterogeneous):
+    sim = Simulator(task, nrobots=nrobots, maxsteps=300)
+    lay = net_layout(sim.ninputs, 4, 2, 10, 1, 1)
+    nsets = nrobots if heterogeneous else 1
+    params = np.random.default_rng(3).standard_normal(lay["nparams"] * nsets)
+    fits = []
+    for on in (True, False):
+        sim.vector_tanh = sim.vector_dense = sim.vector_sensing = on
+        fits.append(sim.evaluate(params, [5, 6], heterogeneous=heterogeneous))
+    assert not (sim.vector_tanh or sim.vector_dense or sim.vector_sensing)
+    assert fits[0][1] == fits[1][1]
+    assert np.array_equal(_bits(fits[0][0]), _bits(fits[1][0]))

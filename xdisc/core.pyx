@@ -12,10 +12,13 @@ import numpy as np
 cimport numpy as cnp
 from libc.stdint cimport uint64_t
 
-from xdisc.fastmath cimport exp_tab_entry, fast_asin, fast_atan2, tanh_rows, vexp_usable
+from xdisc.fastmath cimport (
+    avx2_usable, avx512_usable, exp_tab_entry, fast_asin, fast_atan2, tanh_rows, vexp_usable,
+)
 from xdisc.network cimport (
     NET_FEEDFORWARD, NET_FULLY_RECURRENT, Net, net_activate, net_reset, net_step,
 )
+from xdisc.camera cimport cam_trig
 from xdisc.world cimport (
     FOOD_GRID, FORAGE_NEST_RADIUS, ROBOT_RADIUS, TASK_AGGREGATION, TASK_FORAGING,
     BATTERY_FULL, World, aggregation_fitness, refresh_trig, sense_all, world_reset, world_step,
@@ -52,6 +55,7 @@ cdef class Simulator:
     cdef dict _buf
     cdef cnp.ndarray _actions
     cdef int _vexp
+    cdef int _wide
 
     def __init__(self, str task="aggregation", int nrobots=10, int maxsteps=1000,
                  double arena=5000.0, double fov=90.0, double cam_range=1000.0,
@@ -85,13 +89,20 @@ cdef class Simulator:
             "obs": np.zeros((n, self.ninputs)), "nb_idx": np.zeros(n * n, np.intc),
             "nb_d2": np.zeros(n * n), "nb_ang": np.zeros(n * n), "nb_count": np.zeros(n, np.intc),
             "occ_lo": np.zeros(n + 1), "occ_hi": np.zeros(n + 1),
-            "cam_idx": np.zeros(n, np.intc), "cam_d2": np.zeros(n), "cam_d": np.zeros(n),
-            "cam_lx": np.zeros(n), "cam_ly": np.zeros(n), "cam_ang": np.zeros(n),
+            "cam_start": np.zeros(n + 1, np.intc), "cam_idx": np.zeros(n * n, np.intc),
         }
+        b["tmp_idx"] = np.zeros(n, np.intc)
+        for name in ("tmp_d2", "tmp_d", "tmp_lx", "tmp_ly", "tmp_bear"):
+            b[name] = np.zeros(n)
+        for name in ("cam_d", "cam_lx", "cam_ly", "cam_bear", "cam_fx", "cam_fy",
+                     "cam_s", "cam_beta", "cam_alpha", "cam_ux", "cam_uy", "cam_cpsi",
+                     "cam_split"):
+            b[name] = np.zeros(n * n)
         b.update(build_tables())
         self._buf = b
         self._actions = np.zeros((n, NOUTPUTS))
         self._vexp = vexp_usable()
+        self._wide = avx512_usable()
         cdef World* w = &self.w
         w.task = TASKS[task]
         w.n = n
@@ -127,12 +138,28 @@ cdef class Simulator:
         w.nb_d2 = dptr(b["nb_d2"])
         w.nb_ang = dptr(b["nb_ang"])
         w.nb_count = <int*>cnp.PyArray_DATA(b["nb_count"])
+        w.vec = avx2_usable()
+        w.cam_start = <int*>cnp.PyArray_DATA(b["cam_start"])
+        w.tmp_idx = <int*>cnp.PyArray_DATA(b["tmp_idx"])
+        w.tmp_d2 = dptr(b["tmp_d2"])
+        w.tmp_d = dptr(b["tmp_d"])
+        w.tmp_lx = dptr(b["tmp_lx"])
+        w.tmp_ly = dptr(b["tmp_ly"])
+        w.tmp_bear = dptr(b["tmp_bear"])
         w.cam_idx = <int*>cnp.PyArray_DATA(b["cam_idx"])
-        w.cam_d2 = dptr(b["cam_d2"])
         w.cam_d = dptr(b["cam_d"])
         w.cam_lx = dptr(b["cam_lx"])
         w.cam_ly = dptr(b["cam_ly"])
-        w.cam_ang = dptr(b["cam_ang"])
+        w.cam_bear = dptr(b["cam_bear"])
+        w.cam_fx = dptr(b["cam_fx"])
+        w.cam_fy = dptr(b["cam_fy"])
+        w.cam_s = dptr(b["cam_s"])
+        w.cam_beta = dptr(b["cam_beta"])
+        w.cam_alpha = dptr(b["cam_alpha"])
+        w.cam_ux = dptr(b["cam_ux"])
+        w.cam_uy = dptr(b["cam_uy"])
+        w.cam_cpsi = dptr(b["cam_cpsi"])
+        w.cam_split = dptr(b["cam_split"])
         w.occ_lo = dptr(b["occ_lo"])
         w.occ_hi = dptr(b["occ_hi"])
         w.ir.h_wall = dptr(b["h_wall"])
@@ -140,6 +167,7 @@ cdef class Simulator:
         w.ir.a_wall = dptr(b["a_wall"])
         w.ir.a_robot = dptr(b["a_robot"])
         w.ir.n_gap = b["a_wall"].shape[0]
+        w.ir.wide = avx512_usable()
         from xdisc.irmodel import GAP_STEP
         w.ir.inv_gap_step = 1.0 / GAP_STEP
         # sensing ranges: the first gap from which the tables are zero for good
@@ -201,6 +229,33 @@ cdef class Simulator:
     @vector_tanh.setter
     def vector_tanh(self, value):
         self._vexp = vexp_usable() if value else 0
+
+    @property
+    def vector_dense(self):
+        """Whether the fused recurrent network runs two robots' sums at once (AVX-512).
+
+        Bit-identical either way; can be set to False (and back) to compare.
+        """
+        return bool(self._wide)
+
+    @vector_dense.setter
+    def vector_dense(self, value):
+        self._wide = avx512_usable() if value else 0
+
+    @property
+    def vector_sensing(self):
+        """Whether the sensing kernels run on lanes (bit-identical either way).
+
+        The camera's trigonometry on 4 lanes (AVX2), the 8 IR units' table lookups on 8
+        lanes (AVX-512F); on where this CPU has them (checked at construction); can be set
+        to False (and back) to compare with the scalar kernels.
+        """
+        return bool(self.w.vec or self.w.ir.wide)
+
+    @vector_sensing.setter
+    def vector_sensing(self, value):
+        self.w.vec = avx2_usable() if value else 0
+        self.w.ir.wide = avx512_usable() if value else 0
 
     @property
     def step_count(self):
@@ -321,6 +376,7 @@ cdef class Simulator:
         net.act = dptr(act)
         net.netin = dptr(netin)
         net.vexp = self._vexp
+        net.wide = self._wide
         cdef World* w = &self.w
         cdef double* actions = dptr(self._actions)
         cdef double* fitp = dptr(fit)
@@ -405,11 +461,14 @@ def transpose_params(sets, layout):
     return np.ascontiguousarray(bias_t), np.ascontiguousarray(wt_t)
 
 
-def tanh_blocks(t, bint lanes):
-    """The network's tanh over an array: on 4 lanes (``lanes``, if usable here) or scalar."""
+def tanh_blocks(t, bint lanes, int width=8):
+    """The network's tanh over an array: on lanes (``lanes``, if usable here; at most
+    ``width`` = 4 or 8 of them) or scalar."""
     cdef cnp.ndarray tt = np.ascontiguousarray(t, dtype=np.float64).ravel()
     out = np.empty(tt.shape[0])
     cdef int use = vexp_usable() if lanes else 0
+    if use > width:
+        use = 4
     cdef Py_ssize_t k, m
     cdef double* pt = dptr(tt)
     cdef double* po = dptr(out)
@@ -454,3 +513,24 @@ def fast_math(y, x, t):
     for k in range(tt.shape[0]):
         ot[k] = net_activate(pt[k], 2)
     return out_atan, out_asin, out_tanh
+
+
+def camera_trig(lx, ly, d, bearing, fx, fy, bint lanes):
+    """The camera's per-candidate trigonometry (camera.pxd ``cam_trig``) on arrays, for tests.
+
+    Returns (s, beta, alpha, ux, uy, cpsi, split); ``split`` is NaN where it is not needed
+    (the boundary point is not on the visible arc).  ``lanes``: 4 lanes if usable here.
+    """
+    arrs = [np.ascontiguousarray(a, dtype=np.float64).ravel() for a in (lx, ly, d, bearing, fx, fy)]
+    cdef Py_ssize_t n = arrs[0].shape[0]
+    if any(a.shape[0] != n for a in arrs):
+        raise ValueError("the arrays must have the same size")
+    outs = [np.zeros(n) for _ in range(6)] + [np.full(n, np.nan)]
+    cam_trig(<int>n, dptr(arrs[0]), dptr(arrs[1]), dptr(arrs[2]), dptr(arrs[3]), dptr(arrs[4]),
+             dptr(arrs[5]), ROBOT_RADIUS, dptr(outs[0]), dptr(outs[1]), dptr(outs[2]),
+             dptr(outs[3]), dptr(outs[4]), dptr(outs[5]), dptr(outs[6]),
+             avx2_usable() if lanes else 0)
+    s_, _, _, ux, uy, _, split = outs
+    perp = -arrs[5] * ux + arrs[4] * uy
+    split[~(np.abs(perp) > s_)] = np.nan
+    return tuple(outs)

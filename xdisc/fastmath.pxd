@@ -21,37 +21,58 @@
 cdef extern from *:
     """
     #include <math.h>
+    /* the coefficients are shared by the scalar kernels and their 4-lane versions below */
+    #define XD_AT_T8 0.41421356237309503            /* tan(pi/8) */
+    #define XD_AT_PI4 0.78539816339744831
+    #define XD_AT_PI2 1.5707963267948966
+    #define XD_AT_PI 3.141592653589793
+    #define XD_AT_C0 -0.03703704197053977
+    #define XD_AT_C1 0.06936029122280779
+    #define XD_AT_C2 -0.08983264645123265
+    #define XD_AT_C3 0.1110233441631662
+    #define XD_AT_C4 -0.14285317277672627
+    #define XD_AT_C5 0.19999991087079985
+    #define XD_AT_C6 -0.33333333260432135
+    #define XD_AS_C0 0.033193943266707666
+    #define XD_AS_C1 -0.0042987696069473995
+    #define XD_AS_C2 0.019334638959826365
+    #define XD_AS_C3 0.016290773278321763
+    #define XD_AS_C4 0.022500488054449208
+    #define XD_AS_C5 0.030372529243715765
+    #define XD_AS_C6 0.04464325491458892
+    #define XD_AS_C7 0.07499999146630634
+    #define XD_AS_C8 0.16666666673417238
     static inline double xd_fast_atan2(double y, double x) {
         const double ax = fabs(x), ay = fabs(y);
         const double mx = ax > ay ? ax : ay, mn = ax > ay ? ay : ax;
         if (mx == 0.0) return 0.0;
         double a = mn / mx, base = 0.0;
-        if (a > 0.41421356237309503) { a = (a - 1.0) / (a + 1.0); base = 0.78539816339744831; }
+        if (a > XD_AT_T8) { a = (a - 1.0) / (a + 1.0); base = XD_AT_PI4; }
         const double z = a * a;
-        double p = -0.03703704197053977;
-        p = p * z + 0.06936029122280779;
-        p = p * z - 0.08983264645123265;
-        p = p * z + 0.1110233441631662;
-        p = p * z - 0.14285317277672627;
-        p = p * z + 0.19999991087079985;
-        p = p * z - 0.33333333260432135;
+        double p = XD_AT_C0;
+        p = p * z + XD_AT_C1;
+        p = p * z + XD_AT_C2;
+        p = p * z + XD_AT_C3;
+        p = p * z + XD_AT_C4;
+        p = p * z + XD_AT_C5;
+        p = p * z + XD_AT_C6;
         double r = base + (a + a * z * p);
-        if (ay > ax) r = 1.5707963267948966 - r;
-        if (x < 0.0) r = 3.141592653589793 - r;
+        if (ay > ax) r = XD_AT_PI2 - r;
+        if (x < 0.0) r = XD_AT_PI - r;
         return y < 0.0 ? -r : r;
     }
     static inline double xd_fast_asin(double s) {
         if (s > 0.5) return xd_fast_atan2(s, sqrt(1.0 - s * s));
         const double z = s * s;      /* odd polynomial, least squares on [0, 0.5]: < 3e-14 */
-        double p = 0.033193943266707666;
-        p = p * z - 0.0042987696069473995;
-        p = p * z + 0.019334638959826365;
-        p = p * z + 0.016290773278321763;
-        p = p * z + 0.022500488054449208;
-        p = p * z + 0.030372529243715765;
-        p = p * z + 0.04464325491458892;
-        p = p * z + 0.07499999146630634;
-        p = p * z + 0.16666666673417238;
+        double p = XD_AS_C0;
+        p = p * z + XD_AS_C1;
+        p = p * z + XD_AS_C2;
+        p = p * z + XD_AS_C3;
+        p = p * z + XD_AS_C4;
+        p = p * z + XD_AS_C5;
+        p = p * z + XD_AS_C6;
+        p = p * z + XD_AS_C7;
+        p = p * z + XD_AS_C8;
         return s + s * z * p;
     }
     /* 16 accumulators held in registers; rows of wt padded to 16 columns.  Compiled for
@@ -97,7 +118,7 @@ cdef extern from *:
        so each lane rounds exactly as the scalar call.  Lanes off the main path (|x| < 2^-54,
        |x| >= 512, NaN) are handed to libm's exp.  Table: tab[2k] = bits of the double
        nearest (2^(k/N) - H)/H, tab[2k+1] = bits of H - (k << 45), H = the double nearest
-       2^(k/N) (tests/test_xdisc_speed.py rebuilds it).  xd_vexp_usable checks the CPU and
+       2^(k/N) (tests/test_xdisc_kernels.py rebuilds it).  xd_vexp_usable checks the CPU and
        compares the lanes with libm's exp on 4096 arguments (the simulator uses the lanes only
        if they all agree: another libm or a CPU without FMA keeps the scalar calls). */
     #if defined(__GNUC__) && defined(__x86_64__)
@@ -251,10 +272,90 @@ cdef extern from *:
         }
         return 1;
     }
+    /* xd_vexp4 and xd_tanh_rows_avx2 on 8 lanes (AVX-512F): the same operations */
+    __attribute__((target("avx512f")))
+    static inline __m512d xd_vexp8(__m512d a) {
+        const __m512d shift = _mm512_set1_pd(0x1.8p52);
+        const __m512d aa = _mm512_abs_pd(a);
+        const __mmask8 off = _mm512_cmp_pd_mask(aa, _mm512_set1_pd(0x1p-54), _CMP_NGE_UQ)
+                             | _mm512_cmp_pd_mask(aa, _mm512_set1_pd(512.0), _CMP_GE_OQ);
+        __m512d kd = _mm512_fmadd_pd(a, _mm512_set1_pd(0x1.71547652b82fep0 * 128), shift);
+        const __m512i ki = _mm512_castpd_si512(kd);
+        kd = _mm512_sub_pd(kd, shift);
+        __m512d r = _mm512_fmadd_pd(kd, _mm512_set1_pd(-0x1.62e42fefa0000p-8), a);
+        r = _mm512_fmadd_pd(kd, _mm512_set1_pd(-0x1.cf79abc9e3b3ap-47), r);
+        const __m512i idx = _mm512_slli_epi64(_mm512_and_si512(ki, _mm512_set1_epi64(127)), 1);
+        const __m512d tail = _mm512_i64gather_pd(idx, (const double *)xd_exp_tab, 8);
+        const __m512i sbits = _mm512_add_epi64(
+            _mm512_i64gather_epi64(idx, (const long long *)(xd_exp_tab + 1), 8),
+            _mm512_slli_epi64(ki, 45));
+        const __m512d p23 = _mm512_fmadd_pd(r, _mm512_set1_pd(0x1.555555555543cp-3),
+                                            _mm512_set1_pd(0x1.ffffffffffdbdp-2));
+        const __m512d rt = _mm512_add_pd(r, tail);
+        const __m512d r2 = _mm512_mul_pd(r, r);
+        const __m512d p45 = _mm512_fmadd_pd(r, _mm512_set1_pd(0x1.1111167a4d017p-7),
+                                            _mm512_set1_pd(0x1.55555cf172b91p-5));
+        const __m512d t1 = _mm512_fmadd_pd(p23, r2, rt);
+        const __m512d tmp = _mm512_fmadd_pd(_mm512_mul_pd(r2, r2), p45, t1);
+        const __m512d scale = _mm512_castsi512_pd(sbits);
+        __m512d res = _mm512_fmadd_pd(scale, tmp, scale);
+        if (off) {
+            double av[8], rv[8];
+            _mm512_storeu_pd(av, a);
+            _mm512_storeu_pd(rv, res);
+            for (int l = 0; l < 8; l++)
+                if (off >> l & 1) rv[l] = exp(av[l]);
+            res = _mm512_loadu_pd(rv);
+        }
+        return res;
+    }
+    __attribute__((target("avx512f")))
+    static void xd_tanh_rows_avx512(const double *restrict z, int zs, double *restrict out,
+                                    int os, int count, int nrows) {
+        const __m512d one = _mm512_set1_pd(1.0);
+        const __m512i sign = _mm512_set1_epi64((long long)0x8000000000000000ULL);
+        for (int r = 0; r < nrows; r++) {
+            const double *zr = z + (long)r * zs;
+            double *outr = out + (long)r * os;
+            for (int j = 0; j < count; j += 8) {
+                const __mmask8 mask = count - j >= 8 ? 0xff : (__mmask8)((1u << (count - j)) - 1);
+                const __m512d x = _mm512_mask_loadu_pd(one, mask, zr + j);
+                const __m512d ax = _mm512_min_pd(_mm512_set1_pd(19.5), _mm512_abs_pd(x));
+                const __m512d t = xd_vexp8(_mm512_mul_pd(_mm512_set1_pd(-2.0), ax));
+                __m512d y = _mm512_div_pd(_mm512_sub_pd(one, t), _mm512_add_pd(one, t));
+                const __mmask8 neg = _mm512_cmp_pd_mask(x, _mm512_setzero_pd(), _CMP_NGE_UQ);
+                y = _mm512_castsi512_pd(_mm512_mask_xor_epi64(_mm512_castpd_si512(y), neg,
+                                                              _mm512_castpd_si512(y), sign));
+                _mm512_mask_storeu_pd(outr + j, mask, y);
+            }
+        }
+    }
+    __attribute__((target("avx512f")))
+    static int xd_vexp8_selftest(void) {
+        unsigned long long s = 0x9E3779B97F4A7C15ULL;
+        double a[8], r[8];
+        for (int i = 0; i < 512; i++) {
+            for (int l = 0; l < 8; l++) {
+                s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+                a[l] = (i & 1) ? -39.0 * (double)(s >> 11) * 0x1p-53
+                               : ((double)(s >> 11) * 0x1p-53 - 0.5) * 1400.0;
+            }
+            _mm512_storeu_pd(r, xd_vexp8(_mm512_loadu_pd(a)));
+            for (int l = 0; l < 8; l++) {
+                const double e = exp(a[l]);
+                if (memcmp(&e, &r[l], sizeof(double)) != 0) return 0;
+            }
+        }
+        return 1;
+    }
+    /* 0: scalar libm calls; 4: 4 lanes (AVX2 + FMA); 8: 8 lanes (AVX-512F), each only if
+       the lanes agree with libm's exp on the self-test */
     static int xd_vexp_usable(void) {
         __builtin_cpu_init();
         if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) return 0;
-        return xd_vexp_selftest();
+        if (!xd_vexp_selftest()) return 0;
+        if (__builtin_cpu_supports("avx512f") && xd_vexp8_selftest()) return 8;
+        return 4;
     }
     static unsigned long long xd_exp_tab_entry(int k) { return xd_exp_tab[k]; }
     #else
@@ -265,11 +366,17 @@ cdef extern from *:
                                   int nrows) {
         for (int r = 0; r < nrows; r++) xd_tanh_block(z + (long)r * zs, out + (long)r * os, count);
     }
+    static void xd_tanh_rows_avx512(const double *z, int zs, double *out, int os, int count,
+                                    int nrows) {
+        xd_tanh_rows_avx2(z, zs, out, os, count, nrows);
+    }
     #endif
-    /* tanh of nrows rows of count values: on 4 lanes when vexp (xd_vexp_usable) */
+    /* tanh of nrows rows of count values: on vexp lanes (xd_vexp_usable: 0, 4 or 8) */
     static inline void xd_tanh_rows(const double *z, int zs, double *out, int os, int count,
                                     int nrows, int vexp) {
-        if (vexp) {
+        if (vexp == 8) {
+            xd_tanh_rows_avx512(z, zs, out, os, count, nrows);
+        } else if (vexp) {
             xd_tanh_rows_avx2(z, zs, out, os, count, nrows);
         } else {
             for (int r = 0; r < nrows; r++)
@@ -287,6 +394,120 @@ cdef extern from *:
             for (int j = 0; j < npost; j++) out[j] += a * row[j];
         }
     }
+    /* --- xd_fast_atan2 and xd_fast_asin on 4 lanes (AVX2, no FMA) -----------------------
+       The same operations as the scalar kernels (IEEE mul/add/sub/div, each rounded
+       alone; branches replaced by selecting between both results with the same
+       comparisons), so every lane is bit-identical to the scalar call.  xd_avx2_usable:
+       whether this CPU runs them. */
+    #if defined(__GNUC__) && defined(__x86_64__)
+    #define XD_VTRIG 1
+    __attribute__((target("avx2")))
+    static inline __m256d xd_atan2_4(__m256d y, __m256d x) {
+        const __m256d absm = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL));
+        const __m256d sgn = _mm256_castsi256_pd(_mm256_set1_epi64x((long long)0x8000000000000000ULL));
+        const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
+        const __m256d ax = _mm256_and_pd(x, absm), ay = _mm256_and_pd(y, absm);
+        const __m256d gt = _mm256_cmp_pd(ax, ay, _CMP_GT_OQ);
+        const __m256d mx = _mm256_blendv_pd(ay, ax, gt), mn = _mm256_blendv_pd(ax, ay, gt);
+        __m256d a = _mm256_div_pd(mn, mx);
+        const __m256d big = _mm256_cmp_pd(a, _mm256_set1_pd(XD_AT_T8), _CMP_GT_OQ);
+        a = _mm256_blendv_pd(a, _mm256_div_pd(_mm256_sub_pd(a, one), _mm256_add_pd(a, one)), big);
+        const __m256d base = _mm256_and_pd(big, _mm256_set1_pd(XD_AT_PI4));
+        const __m256d z = _mm256_mul_pd(a, a);
+        __m256d p = _mm256_set1_pd(XD_AT_C0);
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AT_C1));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AT_C2));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AT_C3));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AT_C4));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AT_C5));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AT_C6));
+        __m256d r = _mm256_add_pd(base, _mm256_add_pd(a, _mm256_mul_pd(_mm256_mul_pd(a, z), p)));
+        r = _mm256_blendv_pd(r, _mm256_sub_pd(_mm256_set1_pd(XD_AT_PI2), r),
+                             _mm256_cmp_pd(ay, ax, _CMP_GT_OQ));
+        r = _mm256_blendv_pd(r, _mm256_sub_pd(_mm256_set1_pd(XD_AT_PI), r),
+                             _mm256_cmp_pd(x, zero, _CMP_LT_OQ));
+        r = _mm256_blendv_pd(r, _mm256_xor_pd(r, sgn), _mm256_cmp_pd(y, zero, _CMP_LT_OQ));
+        return _mm256_blendv_pd(r, zero, _mm256_cmp_pd(mx, zero, _CMP_EQ_OQ));
+    }
+    __attribute__((target("avx2")))
+    static inline __m256d xd_asin_4(__m256d s) {
+        const __m256d z = _mm256_mul_pd(s, s);
+        __m256d p = _mm256_set1_pd(XD_AS_C0);
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AS_C1));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AS_C2));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AS_C3));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AS_C4));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AS_C5));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AS_C6));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AS_C7));
+        p = _mm256_add_pd(_mm256_mul_pd(p, z), _mm256_set1_pd(XD_AS_C8));
+        __m256d r = _mm256_add_pd(s, _mm256_mul_pd(_mm256_mul_pd(s, z), p));
+        const __m256d wide = _mm256_cmp_pd(s, _mm256_set1_pd(0.5), _CMP_GT_OQ);
+        if (!_mm256_testz_pd(wide, wide)) {      /* s > 0.5: overlapping discs only */
+            const __m256d one = _mm256_set1_pd(1.0);
+            r = _mm256_blendv_pd(r, xd_atan2_4(s, _mm256_sqrt_pd(_mm256_sub_pd(one, z))), wide);
+        }
+        return r;
+    }
+    static int xd_avx2_usable(void) {
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx2") ? 1 : 0;
+    }
+    /* Two robots' 16-column dense blocks at once on AVX-512 (2 x 8 lanes each): every
+       column's sum keeps its order and its operations (mul then add, exact zeros of the
+       source skipped), so out0/out1 are bit-identical to xd_dense_block16 on each robot;
+       the two robots' independent sums fill the pipeline. */
+    __attribute__((target("avx512f")))
+    static void xd_dense16x2_avx512(const double *restrict w0, const double *restrict w1,
+                                    const double *restrict s0, const double *restrict s1,
+                                    int npre, double *restrict o0, double *restrict o1) {
+        __m512d a0 = _mm512_setzero_pd(), a1 = _mm512_setzero_pd();
+        __m512d b0 = _mm512_setzero_pd(), b1 = _mm512_setzero_pd();
+        for (int i = 0; i < npre; i++) {
+            const double x = s0[i], y = s1[i];
+            if (x != 0.0) {
+                const __m512d v = _mm512_set1_pd(x);
+                const double *r = w0 + (long)i * 16;
+                a0 = _mm512_add_pd(a0, _mm512_mul_pd(v, _mm512_loadu_pd(r)));
+                a1 = _mm512_add_pd(a1, _mm512_mul_pd(v, _mm512_loadu_pd(r + 8)));
+            }
+            if (y != 0.0) {
+                const __m512d v = _mm512_set1_pd(y);
+                const double *r = w1 + (long)i * 16;
+                b0 = _mm512_add_pd(b0, _mm512_mul_pd(v, _mm512_loadu_pd(r)));
+                b1 = _mm512_add_pd(b1, _mm512_mul_pd(v, _mm512_loadu_pd(r + 8)));
+            }
+        }
+        _mm512_storeu_pd(o0, a0);
+        _mm512_storeu_pd(o0 + 8, a1);
+        _mm512_storeu_pd(o1, b0);
+        _mm512_storeu_pd(o1 + 8, b1);
+    }
+    static int xd_avx512_usable(void) {
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx512f") ? 1 : 0;
+    }
+    #else
+    #define XD_VTRIG 0
+    static int xd_avx2_usable(void) { return 0; }
+    static int xd_avx512_usable(void) { return 0; }
+    static void xd_dense16x2_avx512(const double *w0, const double *w1, const double *s0,
+                                    const double *s1, int npre, double *o0, double *o1) {
+        xd_dense_block16(w0, s0, npre, o0);
+        xd_dense_block16(w1, s1, npre, o1);
+    }
+    #endif
+    /* dense blocks of two robots (weights w0/w1, sources s0/s1); on AVX-512 when wide */
+    static inline void xd_dense_block2(const double *w0, const double *w1, const double *s0,
+                                       const double *s1, int npre, int npost, double *o0,
+                                       double *o1, int wide) {
+        if (npost == 16 && wide) {
+            xd_dense16x2_avx512(w0, w1, s0, s1, npre, o0, o1);
+            return;
+        }
+        xd_dense_block(w0, s0, npre, npost, o0);
+        xd_dense_block(w1, s1, npre, npost, o1);
+    }
     """
     double fast_atan2 "xd_fast_atan2" (double y, double x) noexcept nogil
     double fast_asin "xd_fast_asin" (double s) noexcept nogil
@@ -294,5 +515,10 @@ cdef extern from *:
                                    int nrows, int vexp) noexcept nogil
     int vexp_usable "xd_vexp_usable" () noexcept nogil
     unsigned long long exp_tab_entry "xd_exp_tab_entry" (int k) noexcept nogil
+    int avx2_usable "xd_avx2_usable" () noexcept nogil
+    int avx512_usable "xd_avx512_usable" () noexcept nogil
+    void dense_block2 "xd_dense_block2" (const double* w0, const double* w1, const double* s0,
+                                         const double* s1, int npre, int npost, double* o0,
+                                         double* o1, int wide) noexcept nogil
     void dense_block "xd_dense_block" (const double* wt, const double* src, int npre, int npost,
                                        double* out) noexcept nogil

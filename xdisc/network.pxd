@@ -16,7 +16,7 @@ Header-only.
 
 from libc.math cimport exp, fabs
 
-from xdisc.fastmath cimport dense_block, tanh_rows
+from xdisc.fastmath cimport dense_block, dense_block2, tanh_rows
 
 cdef enum:
     NET_FEEDFORWARD = 0
@@ -37,6 +37,7 @@ cdef struct Net:
     double* act                    # (nrobots, nneurons)
     double* netin                  # scratch, nneurons
     int vexp                       # tanh on 4 lanes (fastmath: xd_vexp_usable)
+    int wide                       # two robots' dense blocks at once on AVX-512
 
 
 cdef inline double fast_tanh(double x) noexcept nogil:
@@ -85,12 +86,22 @@ cdef inline void net_step(Net* n, const double* obs, int obs_stride,
         nrec = n.nneurons - n.ni
         for r in range(n.nrobots):
             act = n.act + r * n.nneurons
-            wt = n.wt + (r if n.nsets > 1 else 0) * n.set_weights
-            b = n.bias + (r if n.nsets > 1 else 0) * n.set_bias
-            zr = z + r * n.stride_rec
             for i in range(n.ni):
                 act[i] = obs[r * obs_stride + i]
-            dense_block(wt, act, n.nneurons, n.stride_rec, zr)
+        r = 0
+        while r + 1 < n.nrobots:            # two robots at a time
+            dense_block2(n.wt + (r if n.nsets > 1 else 0) * n.set_weights,
+                         n.wt + (r + 1 if n.nsets > 1 else 0) * n.set_weights,
+                         n.act + r * n.nneurons, n.act + (r + 1) * n.nneurons, n.nneurons,
+                         n.stride_rec, z + r * n.stride_rec, z + (r + 1) * n.stride_rec,
+                         n.wide)
+            r += 2
+        if r < n.nrobots:
+            dense_block(n.wt + (r if n.nsets > 1 else 0) * n.set_weights,
+                        n.act + r * n.nneurons, n.nneurons, n.stride_rec, z + r * n.stride_rec)
+        for r in range(n.nrobots):
+            b = n.bias + (r if n.nsets > 1 else 0) * n.set_bias
+            zr = z + r * n.stride_rec
             for j in range(nrec):
                 zr[j] = zr[j] + b[j]
         if n.afun == n.ofun and n.afun == 2:

@@ -12,7 +12,7 @@ See ``xdisc/README.md`` for the decisions taken where the reference simulator ha
 from libc.math cimport M_PI, cos, fabs, sin, sqrt
 from libc.stdint cimport uint64_t
 
-from xdisc.camera cimport cam_in_view, cam_robot
+from xdisc.camera cimport cam_in_view, cam_robot, cam_trig
 from xdisc.fastmath cimport fast_atan2
 from xdisc.infrared cimport IR_UNITS, IRTables, ir_accumulate
 from xdisc.rng cimport rng_range, rng_seed, rng_uniform
@@ -84,12 +84,28 @@ cdef struct World:
     double* nb_d2
     double* nb_ang                  # world bearing to the neighbour (IR range), else > 1e8
     int* nb_count
-    int* cam_idx                    # (n,) camera candidates of one robot, nearest first
-    double* cam_d2
-    double* cam_d                   # distances (sqrt of cam_d2)
-    double* cam_lx
+    int vec                         # 4-lane camera kernels (cam_trig; AVX2)
+    int* cam_start                  # (n + 1,) robot i's camera candidates: cam_start[i]..[i+1]
+    int* tmp_idx                    # (n,) one robot's camera candidates, unsorted
+    double* tmp_d2
+    double* tmp_d
+    double* tmp_lx
+    double* tmp_ly
+    double* tmp_bear
+    int* cam_idx                    # (n * n,) camera candidates of every robot, nearest first
+    double* cam_d                   # distances
+    double* cam_lx                  # position in the observer's frame
     double* cam_ly
-    double* cam_ang
+    double* cam_bear                # bearing relative to the heading if known, else > 1e8
+    double* cam_fx                  # heading of the perceived robot in the observer's frame
+    double* cam_fy
+    double* cam_s                   # cam_trig outputs (see camera.pxd)
+    double* cam_beta
+    double* cam_alpha
+    double* cam_ux
+    double* cam_uy
+    double* cam_cpsi
+    double* cam_split
     double* occ_lo                  # (n + 1,) camera occluders
     double* occ_hi
     uint64_t rng[4]
@@ -273,8 +289,13 @@ cdef inline int place_foraging(World* w) noexcept nogil:
 
 
 cdef inline void sense_all(World* w) noexcept nogil:
-    """Build the observation of every robot from the current poses and LED states."""
-    cdef int n = w.n, ni = w.ninputs, i, j, k, m, c
+    """Build the observation of every robot from the current poses and LED states.
+
+    Three passes: pairs within sensing range; per robot the IR and the camera candidates
+    (nearest first, in one flat list); the candidates' trigonometry for every robot at once
+    (``cam_trig``, 4 lanes where available); per robot the camera's occlusion and sectors.
+    """
+    cdef int n = w.n, ni = w.ninputs, i, j, k, m, c, q
     cdef double R = ROBOT_RADIUS
     cdef double ir_reach = 2.0 * R + w.ir.robot_range
     cdef double reach = w.cam_range if w.cam_range > ir_reach else ir_reach
@@ -285,7 +306,7 @@ cdef inline void sense_all(World* w) noexcept nogil:
     cdef int* idx
     cdef double* dd
     cdef double* aa
-    cdef int nocc, nc
+    cdef int nocc, nc, cs, total = 0
     for i in range(n):
         w.nb_count[i] = 0
     for i in range(n):
@@ -330,46 +351,55 @@ cdef inline void sense_all(World* w) noexcept nogil:
         for k in range(IR_UNITS):
             if o[k] > 1.0:
                 o[k] = 1.0
-        # camera: keep the neighbours in range whose disc meets the field of view, sort them
-        # nearest first (insertion sort), perceive them in that order
+        # camera candidates: the neighbours in range whose disc meets the field of view
+        # (gathered without branches into the scratch arrays), then nearest first: each
+        # goes to its rank, ties in neighbour order (what a stable insertion sort gives)
         ch = w.cth[i]
         sh = w.sth[i]
         nc = 0
         for k in range(c):
-            if dd[k] >= cam2:
-                continue
             j = idx[k]
             dx = w.x[j] - w.x[i]
             dy = w.y[j] - w.y[i]
             lx = dx * ch + dy * sh
             ly = -dx * sh + dy * ch
             d = sqrt(dd[k])
-            if not cam_in_view(lx, ly, d, R, w.cos_half, w.sin_half):
-                continue
-            m = nc - 1
-            while m >= 0 and w.cam_d2[m] > dd[k]:
-                w.cam_d2[m + 1] = w.cam_d2[m]
-                w.cam_d[m + 1] = w.cam_d[m]
-                w.cam_idx[m + 1] = w.cam_idx[m]
-                w.cam_lx[m + 1] = w.cam_lx[m]
-                w.cam_ly[m + 1] = w.cam_ly[m]
-                w.cam_ang[m + 1] = w.cam_ang[m]
-                m -= 1
-            w.cam_d2[m + 1] = dd[k]
-            w.cam_d[m + 1] = d
-            w.cam_idx[m + 1] = j
-            w.cam_lx[m + 1] = lx
-            w.cam_ly[m + 1] = ly
-            w.cam_ang[m + 1] = aa[k]
-            nc += 1
-        nocc = 0
+            w.tmp_idx[nc] = j
+            w.tmp_d2[nc] = dd[k]
+            w.tmp_d[nc] = d
+            w.tmp_lx[nc] = lx
+            w.tmp_ly[nc] = ly
+            w.tmp_bear[nc] = aa[k] - w.th[i]
+            nc += (dd[k] < cam2) & cam_in_view(lx, ly, d, R, w.cos_half, w.sin_half)
+        cs = total
+        w.cam_start[i] = cs
         for k in range(nc):
+            d2 = w.tmp_d2[k]
+            m = cs
+            for q in range(nc):
+                m += (w.tmp_d2[q] < d2) | ((w.tmp_d2[q] == d2) & (q < k))
+            j = w.tmp_idx[k]
+            w.cam_idx[m] = j
+            w.cam_d[m] = w.tmp_d[k]
+            w.cam_lx[m] = w.tmp_lx[k]
+            w.cam_ly[m] = w.tmp_ly[k]
+            w.cam_bear[m] = w.tmp_bear[k]
+            w.cam_fx[m] = w.cth[j] * ch + w.sth[j] * sh
+            w.cam_fy[m] = w.sth[j] * ch - w.cth[j] * sh
+        total = cs + nc
+    w.cam_start[n] = total
+    cam_trig(total, w.cam_lx, w.cam_ly, w.cam_d, w.cam_bear, w.cam_fx, w.cam_fy, R, w.cam_s,
+             w.cam_beta, w.cam_alpha, w.cam_ux, w.cam_uy, w.cam_cpsi, w.cam_split, w.vec)
+    for i in range(n):
+        o = w.obs + i * ni
+        nocc = 0
+        for k in range(w.cam_start[i], w.cam_start[i + 1]):
             if nocc == 1 and w.occ_lo[0] <= -w.fov_half and w.occ_hi[0] >= w.fov_half:
                 break                       # the whole field is covered by nearer robots
             j = w.cam_idx[k]
-            nocc = cam_robot(w.cam_lx[k], w.cam_ly[k], w.cam_d[k],
-                             w.cam_ang[k] - w.th[i], w.cth[j] * ch + w.sth[j] * sh,
-                             w.sth[j] * ch - w.cth[j] * sh, w.red[j], w.blue[j], R,
+            nocc = cam_robot(w.cam_lx[k], w.cam_ly[k], w.cam_s[k], w.cam_beta[k],
+                             w.cam_alpha[k], w.cam_ux[k], w.cam_uy[k], w.cam_cpsi[k],
+                             w.cam_split[k], w.cam_fx[k], w.cam_fy[k], w.red[j], w.blue[j], R,
                              w.fov_half, w.occ_lo, w.occ_hi, nocc, o + IR_UNITS)
         for k in range(IR_UNITS, IR_UNITS + 4):
             o[k] = o[k] * inv_half
