@@ -29,16 +29,21 @@ cdef extern from *:
         if (x != x || y != y) return fmin(x, y);
         return x < y ? x : y;
     }
+    /* w if w > 0, else +0.0 (NaN too): maxsd's semantics, no branch */
+    static inline double xd_pos_part(double w) { return w > 0.0 ? w : 0.0; }
     /* cam_in_view without branches: centre inside the cone, or within radius of the
        nearer boundary ray (along it) or of the apex (behind it) */
-    static inline int xd_cam_in_view(double lx, double ly, double d, double radius,
+    static inline int xd_cam_in_view(double lx, double ly, double d2, double radius,
                                      double cos_half, double sin_half) {
         const double aly = fabs(ly);
         const double along = lx * cos_half + aly * sin_half;
         const double across = aly * cos_half - lx * sin_half;
         const int ahead = along >= 0.0;
+        /* sqrt(d2) < radius, the square root only when d2 < (2 radius)^2 (overlapping
+           robots): beyond, sqrt(d2) >= 2 radius exactly */
+        const int apex = d2 < 4.0 * radius * radius && sqrt(d2) < radius;
         return (lx * sin_half >= aly * cos_half) | (ahead & (across < radius))
-               | (!ahead & (d < radius));
+               | (!ahead & apex);
     }
     /* The trigonometry of camera candidates k < n, as cam_robot uses it: s = min(R/d, 1),
        beta (from the known bearing, wrapped to [-pi, pi], when below 1e8, else atan2),
@@ -125,7 +130,8 @@ cdef extern from *:
     """
     double fmax "xd_fmax" (double x, double y) noexcept nogil
     double fmin "xd_fmin" (double x, double y) noexcept nogil
-    bint cam_in_view_c "xd_cam_in_view" (double lx, double ly, double d, double radius,
+    double pos_part "xd_pos_part" (double w) noexcept nogil
+    bint cam_in_view_c "xd_cam_in_view" (double lx, double ly, double d2, double radius,
                                           double cos_half, double sin_half) noexcept nogil
     void cam_trig "xd_cam_trig" (int n, const double* lx, const double* ly, const double* d,
                                  const double* b, const double* fx, const double* fy,
@@ -142,13 +148,13 @@ cdef enum:
 
 cdef inline void cam_emit(double x, double y, double half, double* right,
                           double* left) noexcept nogil:
-    """Add the parts of the visible span [x, y] that fall in the right and left sectors."""
-    cdef double w = fmin(y, 0.0) - fmax(x, -half)
-    if w > 0.0:
-        right[0] += w
-    w = fmin(y, half) - fmax(x, 0.0)
-    if w > 0.0:
-        left[0] += w
+    """Add the parts of the visible span [x, y] that fall in the right and left sectors.
+
+    Without branches: a part that is empty adds +0.0, which leaves the sums (+0.0 plus
+    positive widths, never -0.0) unchanged.
+    """
+    right[0] += pos_part(fmin(y, 0.0) - fmax(x, -half))
+    left[0] += pos_part(fmin(y, half) - fmax(x, 0.0))
 
 
 cdef inline void cam_visible(const double* lo, const double* hi, int n, double a, double b,
@@ -208,21 +214,20 @@ cdef inline void cam_span(const double* lo, const double* hi, int n, double a, d
     b = fmin(b, half)
     if b <= a:
         return
-    if red:
-        cam_visible(lo, hi, n, a, b, half, &acc[CAM_S0_RED], &acc[CAM_S1_RED])
-    else:
-        cam_visible(lo, hi, n, a, b, half, &acc[CAM_S0_BLUE], &acc[CAM_S1_BLUE])
+    cdef double* right = acc + (CAM_S0_RED if red else CAM_S0_BLUE)
+    cam_visible(lo, hi, n, a, b, half, right, right + (CAM_S1_RED - CAM_S0_RED))
 
 
-cdef inline bint cam_in_view(double lx, double ly, double d, double radius, double cos_half,
+cdef inline bint cam_in_view(double lx, double ly, double d2, double radius, double cos_half,
                              double sin_half) noexcept nogil:
-    """Whether a disc at (lx, ly) (camera frame, distance d) meets the cone |bearing| <= half.
+    """Whether a disc at (lx, ly) (camera frame, squared distance d2) meets the cone
+    |bearing| <= half.
 
     False when its centre is outside the cone and farther than ``radius`` from the nearer
     boundary ray (or, behind the apex, from the apex): such a robot can neither be seen nor
     hide anything that can.  No trigonometry, no branches (``xd_cam_in_view``).
     """
-    return cam_in_view_c(lx, ly, d, radius, cos_half, sin_half)
+    return cam_in_view_c(lx, ly, d2, radius, cos_half, sin_half)
 
 
 cdef inline int cam_robot(double lx, double ly, double s, double beta, double alpha,

@@ -92,7 +92,7 @@ cdef class Simulator:
             "cam_start": np.zeros(n + 1, np.intc), "cam_idx": np.zeros(n * n, np.intc),
         }
         b["tmp_idx"] = np.zeros(n, np.intc)
-        for name in ("tmp_d2", "tmp_d", "tmp_lx", "tmp_ly", "tmp_bear"):
+        for name in ("tmp_d2", "tmp_lx", "tmp_ly", "tmp_bear"):
             b[name] = np.zeros(n)
         for name in ("cam_d", "cam_lx", "cam_ly", "cam_bear", "cam_fx", "cam_fy",
                      "cam_s", "cam_beta", "cam_alpha", "cam_ux", "cam_uy", "cam_cpsi",
@@ -142,7 +142,6 @@ cdef class Simulator:
         w.cam_start = <int*>cnp.PyArray_DATA(b["cam_start"])
         w.tmp_idx = <int*>cnp.PyArray_DATA(b["tmp_idx"])
         w.tmp_d2 = dptr(b["tmp_d2"])
-        w.tmp_d = dptr(b["tmp_d"])
         w.tmp_lx = dptr(b["tmp_lx"])
         w.tmp_ly = dptr(b["tmp_ly"])
         w.tmp_bear = dptr(b["tmp_bear"])
@@ -219,7 +218,8 @@ cdef class Simulator:
 
     @property
     def vector_tanh(self):
-        """Whether the fused network computes tanh on 4 lanes (AVX2 + FMA, libm-identical).
+        """Whether the fused network computes tanh on lanes (4: AVX2 + FMA, 8: AVX-512F;
+        libm-identical).
 
         True when this CPU and libm allow it (checked at construction); can be set to False
         (and back) to compare with the scalar calls.

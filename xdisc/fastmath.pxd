@@ -1,21 +1,29 @@
 # cython: language_level=3
-"""Fast scalar kernels shared by the simulator (C, inlined; no global state).
+"""Fast kernels shared by the simulator (C, inlined; no global state).
+
+Every lane kernel repeats its scalar kernel's IEEE operations lane by lane (selections instead
+of branches), so results are bit-identical whichever path a CPU takes
+(``tests/test_xdisc_kernels.py``).
 
 * ``fast_atan2(y, x)``: octant reduction plus an odd degree-15 least-squares polynomial on
   ``[0, tan(pi/8)]``; absolute error below 3e-13 rad against ``atan2`` (tested), about 4x
   faster.  Used for sensor bearings, where 1e-12 rad is far below any physical meaning.
+  ``xd_atan2_4`` / ``xd_asin_4``: the same on 4 lanes (AVX2, no FMA), for the camera.
 * ``fast_asin(s)`` for s in [0, 1]: an odd polynomial up to 0.5 (robots that do not overlap
   subtend at most asin(0.5)), else ``fast_atan2(s, sqrt(1 - s^2))``; error below 3e-13.
 * ``dense_block``: ``out[j] = sum_i src[i] * wt[i*npost + j]`` with restrict pointers so that
   the loop over ``j`` vectorises; sums run in increasing ``i`` and skip exact zeros of
   ``src`` (adding ``0 * w`` is a no-op for finite weights).  Blocks of up to 16 receivers
   are padded to 16 columns and use a register-resident kernel compiled for AVX2 and for the
-  baseline ISA (``target_clones``).
+  baseline ISA (``target_clones``).  ``dense_block2``: two robots' 16-column blocks at once
+  on AVX-512 (their independent sums fill the pipeline), else two ``dense_block`` calls.
 * ``tanh_rows``: the network's tanh ``(1 - t)/(1 + t)``, ``t = exp(-2|x|)``, over rows of
-  values without branches.  Where the CPU has AVX2 and FMA it runs on 4 lanes with an exp
-  that repeats glibc's ``exp`` operation by operation (same constants, table and fused
-  multiply-adds), so every value is bit-identical to the scalar libm call; ``vexp_usable``
-  checks the CPU and compares the lanes with libm at start-up (else: scalar calls).
+  values without branches.  Where the CPU has AVX2 and FMA it runs on 4 lanes (8 with
+  AVX-512F) with an exp that repeats glibc's ``exp`` operation by operation (the algorithm,
+  constants and 128-entry table of glibc's exp, which comes from ARM's optimized-routines;
+  our own lane code), so every value is bit-identical to the scalar libm call;
+  ``vexp_usable`` checks the CPU and compares the lanes with libm at start-up (else: scalar
+  calls).
 """
 
 cdef extern from *:

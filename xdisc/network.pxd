@@ -9,7 +9,7 @@ compiler vectorises it without reordering any sum.  Each net input is
 ``(sum_i w_i a_i) + bias`` in increasing ``i`` order.  Activations: 1 logistic as
 ``0.5 + 0.5 tanh(x/2)``, 2 tanh as ``(1 - e^(-2|x|))/(1 + e^(-2|x|))`` with the sign of x
 (within 2.3e-16 of ``np.tanh``; libm's ``tanh`` is about 3x slower; computed for all robots
-at once, on 4 lanes with a libm-identical exp where the CPU allows: ``fastmath.tanh_rows``),
+at once, on 4 or 8 lanes with a libm-identical exp where the CPU allows: ``fastmath.tanh_rows``),
 3 linear, 4 binary (``x >= 0.5``).  The sums differ from numpy's BLAS sums by rounding only.
 Header-only.
 """
@@ -36,7 +36,7 @@ cdef struct Net:
     double* wt                     # (nsets, set_weights) transposed blocks
     double* act                    # (nrobots, nneurons)
     double* netin                  # scratch, nneurons
-    int vexp                       # tanh on 4 lanes (fastmath: xd_vexp_usable)
+    int vexp                       # tanh lanes: 0, 4 or 8 (fastmath: xd_vexp_usable)
     int wide                       # two robots' dense blocks at once on AVX-512
 
 
@@ -62,7 +62,7 @@ cdef inline double net_activate(double x, int code) noexcept nogil:
 
 cdef inline void net_activate_block(const double* z, double* out, int count, int code,
                                     int vexp) noexcept nogil:
-    """out[j] = activation(z[j]) for j < count; tanh in blocks (4 lanes when ``vexp``)."""
+    """out[j] = activation(z[j]) for j < count; tanh in blocks (on lanes when ``vexp``)."""
     cdef int j
     if code == 2:
         tanh_rows(z, 0, out, 0, count, 1, vexp)

@@ -88,7 +88,6 @@ cdef struct World:
     int* cam_start                  # (n + 1,) robot i's camera candidates: cam_start[i]..[i+1]
     int* tmp_idx                    # (n,) one robot's camera candidates, unsorted
     double* tmp_d2
-    double* tmp_d
     double* tmp_lx
     double* tmp_ly
     double* tmp_bear
@@ -301,7 +300,7 @@ cdef inline void sense_all(World* w) noexcept nogil:
     cdef double reach = w.cam_range if w.cam_range > ir_reach else ir_reach
     cdef double reach2 = reach * reach, ir2 = ir_reach * ir_reach, cam2 = w.cam_range * w.cam_range
     cdef double inv_half = 1.0 / w.fov_half
-    cdef double dx, dy, d2, d, ch, sh, lx, ly, gap, ang
+    cdef double dx, dy, d2, ch, sh, lx, ly, gap, ang
     cdef double* o
     cdef int* idx
     cdef double* dd
@@ -363,14 +362,12 @@ cdef inline void sense_all(World* w) noexcept nogil:
             dy = w.y[j] - w.y[i]
             lx = dx * ch + dy * sh
             ly = -dx * sh + dy * ch
-            d = sqrt(dd[k])
             w.tmp_idx[nc] = j
             w.tmp_d2[nc] = dd[k]
-            w.tmp_d[nc] = d
             w.tmp_lx[nc] = lx
             w.tmp_ly[nc] = ly
             w.tmp_bear[nc] = aa[k] - w.th[i]
-            nc += (dd[k] < cam2) & cam_in_view(lx, ly, d, R, w.cos_half, w.sin_half)
+            nc += (dd[k] < cam2) & cam_in_view(lx, ly, dd[k], R, w.cos_half, w.sin_half)
         cs = total
         w.cam_start[i] = cs
         for k in range(nc):
@@ -380,7 +377,7 @@ cdef inline void sense_all(World* w) noexcept nogil:
                 m += (w.tmp_d2[q] < d2) | ((w.tmp_d2[q] == d2) & (q < k))
             j = w.tmp_idx[k]
             w.cam_idx[m] = j
-            w.cam_d[m] = w.tmp_d[k]
+            w.cam_d[m] = sqrt(d2)
             w.cam_lx[m] = w.tmp_lx[k]
             w.cam_ly[m] = w.tmp_ly[k]
             w.cam_bear[m] = w.tmp_bear[k]
