@@ -116,6 +116,15 @@ def test_sensing_identical_with_camera_lanes_on_and_off(task):
         sim.vector_sensing = False
         off = sim.sense()
         assert np.array_equal(_bits(on), _bits(off))
+        actions = rng.uniform(-1.0, 1.0, (12, 4))   # moves and their undoing on collisions
+        moved = []
+        for lanes in (True, False):
+            sim.vector_sensing = lanes
+            sim.set_poses(poses)
+            sim.sense()                         # refreshes the cached headings
+            sim.step(actions)
+            moved.append(sim.poses)
+        assert np.array_equal(_bits(moved[0]), _bits(moved[1]))
 
 
 @pytest.mark.parametrize("task", ["aggregation", "foraging"])

@@ -139,6 +139,7 @@ cdef class Simulator:
         w.nb_ang = dptr(b["nb_ang"])
         w.nb_count = <int*>cnp.PyArray_DATA(b["nb_count"])
         w.vec = avx2_usable()
+        w.wide = avx512_usable()
         w.cam_start = <int*>cnp.PyArray_DATA(b["cam_start"])
         w.tmp_idx = <int*>cnp.PyArray_DATA(b["tmp_idx"])
         w.tmp_d2 = dptr(b["tmp_d2"])
@@ -244,18 +245,19 @@ cdef class Simulator:
 
     @property
     def vector_sensing(self):
-        """Whether the sensing kernels run on lanes (bit-identical either way).
+        """Whether the world's kernels run on lanes (bit-identical either way).
 
-        The camera's trigonometry on 4 lanes (AVX2), the 8 IR units' table lookups on 8
-        lanes (AVX-512F); on where this CPU has them (checked at construction); can be set
-        to False (and back) to compare with the scalar kernels.
+        The camera's trigonometry on 4 lanes (AVX2), the 8 IR units' table lookups and the
+        robots' overlap test on 8 lanes (AVX-512F); on where this CPU has them (checked at
+        construction); can be set to False (and back) to compare with the scalar kernels.
         """
-        return bool(self.w.vec or self.w.ir.wide)
+        return bool(self.w.vec or self.w.ir.wide or self.w.wide)
 
     @vector_sensing.setter
     def vector_sensing(self, value):
         self.w.vec = avx2_usable() if value else 0
         self.w.ir.wide = avx512_usable() if value else 0
+        self.w.wide = avx512_usable() if value else 0
 
     @property
     def step_count(self):

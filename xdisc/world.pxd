@@ -54,6 +54,41 @@ cdef extern from *:
     const double NO_ANGLE "XD_NO_ANGLE"
 
 
+cdef extern from *:
+    """
+    /* Whether robot i overlaps another: the squared distances of 8 robots at a time
+       (AVX-512F; the same mul, mul, add as the scalar loop, so the same decisions) */
+    #if defined(__GNUC__) && defined(__x86_64__)
+    #include <immintrin.h>
+    #define XD_VOVERLAP 1
+    __attribute__((target("avx512f")))
+    static int xd_any_overlap8(const double *x, const double *y, int n, int i, double xi,
+                               double yi, double lim) {
+        const __m512d vx = _mm512_set1_pd(xi), vy = _mm512_set1_pd(yi);
+        const __m512d vl = _mm512_set1_pd(lim);
+        const __m512i lane = _mm512_set_epi64(7, 6, 5, 4, 3, 2, 1, 0);
+        for (int j = 0; j < n; j += 8) {
+            const __m512i jj = _mm512_add_epi64(lane, _mm512_set1_epi64(j));
+            const __mmask8 m = _mm512_cmplt_epi64_mask(jj, _mm512_set1_epi64(n))
+                               & _mm512_cmpneq_epi64_mask(jj, _mm512_set1_epi64(i));
+            const __m512d dx = _mm512_sub_pd(_mm512_maskz_loadu_pd(m, x + j), vx);
+            const __m512d dy = _mm512_sub_pd(_mm512_maskz_loadu_pd(m, y + j), vy);
+            const __m512d d2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+            if (_mm512_mask_cmp_pd_mask(m, d2, vl, _CMP_LT_OQ)) return 1;
+        }
+        return 0;
+    }
+    #else
+    #define XD_VOVERLAP 0
+    static int xd_any_overlap8(const double *x, const double *y, int n, int i, double xi,
+                               double yi, double lim) { return 0; }
+    #endif
+    """
+    const int VOVERLAP "XD_VOVERLAP"
+    bint any_overlap8 "xd_any_overlap8" (const double* x, const double* y, int n, int i,
+                                         double xi, double yi, double lim) noexcept nogil
+
+
 cdef struct World:
     int task
     int n
@@ -85,6 +120,7 @@ cdef struct World:
     double* nb_ang                  # world bearing to the neighbour (IR range), else > 1e8
     int* nb_count
     int vec                         # 4-lane camera kernels (cam_trig; AVX2)
+    int wide                        # 8-lane overlap test (any_overlap8; AVX-512F)
     int* cam_start                  # (n + 1,) robot i's camera candidates: cam_start[i]..[i+1]
     int* tmp_idx                    # (n,) one robot's camera candidates, unsorted
     double* tmp_d2
@@ -191,6 +227,8 @@ cdef inline bint collides(const World* w, int i) noexcept nogil:
         return True
     if xi >= w.arena - ROBOT_RADIUS or yi >= w.arena - ROBOT_RADIUS:
         return True
+    if VOVERLAP and w.wide:
+        return any_overlap8(w.x, w.y, w.n, i, xi, yi, lim)
     cdef int j
     for j in range(w.n):
         if j != i:
