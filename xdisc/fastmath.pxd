@@ -468,9 +468,10 @@ cdef extern from *:
     __attribute__((target("avx512f")))
     static void xd_dense16x2_avx512(const double *restrict w0, const double *restrict w1,
                                     const double *restrict s0, const double *restrict s1,
-                                    int npre, double *restrict o0, double *restrict o1) {
+                                    int npre, double *restrict o0, double *restrict o1,
+                                    const double *b0, const double *b1, int nb) {
         __m512d a0 = _mm512_setzero_pd(), a1 = _mm512_setzero_pd();
-        __m512d b0 = _mm512_setzero_pd(), b1 = _mm512_setzero_pd();
+        __m512d b0v = _mm512_setzero_pd(), b1v = _mm512_setzero_pd();
         for (int i = 0; i < npre; i++) {
             const double x = s0[i], y = s1[i];
             if (x != 0.0) {
@@ -482,14 +483,17 @@ cdef extern from *:
             if (y != 0.0) {
                 const __m512d v = _mm512_set1_pd(y);
                 const double *r = w1 + (long)i * 16;
-                b0 = _mm512_add_pd(b0, _mm512_mul_pd(v, _mm512_loadu_pd(r)));
-                b1 = _mm512_add_pd(b1, _mm512_mul_pd(v, _mm512_loadu_pd(r + 8)));
+                b0v = _mm512_add_pd(b0v, _mm512_mul_pd(v, _mm512_loadu_pd(r)));
+                b1v = _mm512_add_pd(b1v, _mm512_mul_pd(v, _mm512_loadu_pd(r + 8)));
             }
         }
-        _mm512_storeu_pd(o0, a0);
-        _mm512_storeu_pd(o0 + 8, a1);
-        _mm512_storeu_pd(o1, b0);
-        _mm512_storeu_pd(o1 + 8, b1);
+        /* plus the biases of the first nb columns (sum, then + bias, as before) */
+        const __mmask8 m0 = nb >= 8 ? 0xff : (__mmask8)((1u << nb) - 1);
+        const __mmask8 m1 = nb >= 16 ? 0xff : nb <= 8 ? 0 : (__mmask8)((1u << (nb - 8)) - 1);
+        _mm512_storeu_pd(o0, _mm512_mask_add_pd(a0, m0, a0, _mm512_maskz_loadu_pd(m0, b0)));
+        _mm512_storeu_pd(o0 + 8, _mm512_mask_add_pd(a1, m1, a1, _mm512_maskz_loadu_pd(m1, b0 + 8)));
+        _mm512_storeu_pd(o1, _mm512_mask_add_pd(b0v, m0, b0v, _mm512_maskz_loadu_pd(m0, b1)));
+        _mm512_storeu_pd(o1 + 8, _mm512_mask_add_pd(b1v, m1, b1v, _mm512_maskz_loadu_pd(m1, b1 + 8)));
     }
     static int xd_avx512_usable(void) {
         __builtin_cpu_init();
@@ -500,21 +504,23 @@ cdef extern from *:
     static int xd_avx2_usable(void) { return 0; }
     static int xd_avx512_usable(void) { return 0; }
     static void xd_dense16x2_avx512(const double *w0, const double *w1, const double *s0,
-                                    const double *s1, int npre, double *o0, double *o1) {
-        xd_dense_block16(w0, s0, npre, o0);
-        xd_dense_block16(w1, s1, npre, o1);
-    }
+                                    const double *s1, int npre, double *o0, double *o1,
+                                    const double *b0, const double *b1, int nb) {}
     #endif
-    /* dense blocks of two robots (weights w0/w1, sources s0/s1); on AVX-512 when wide */
+    /* dense blocks of two robots (weights w0/w1, sources s0/s1) plus their biases b0/b1 on
+       the first nb columns (o[j] = sum + b[j]); on AVX-512 when wide */
     static inline void xd_dense_block2(const double *w0, const double *w1, const double *s0,
                                        const double *s1, int npre, int npost, double *o0,
-                                       double *o1, int wide) {
-        if (npost == 16 && wide) {
-            xd_dense16x2_avx512(w0, w1, s0, s1, npre, o0, o1);
+                                       double *o1, const double *b0, const double *b1, int nb,
+                                       int wide) {
+        if (XD_VTRIG && npost == 16 && wide) {
+            xd_dense16x2_avx512(w0, w1, s0, s1, npre, o0, o1, b0, b1, nb);
             return;
         }
         xd_dense_block(w0, s0, npre, npost, o0);
         xd_dense_block(w1, s1, npre, npost, o1);
+        for (int j = 0; j < nb; j++) o0[j] = o0[j] + b0[j];
+        for (int j = 0; j < nb; j++) o1[j] = o1[j] + b1[j];
     }
     """
     double fast_atan2 "xd_fast_atan2" (double y, double x) noexcept nogil
@@ -527,6 +533,7 @@ cdef extern from *:
     int avx512_usable "xd_avx512_usable" () noexcept nogil
     void dense_block2 "xd_dense_block2" (const double* w0, const double* w1, const double* s0,
                                          const double* s1, int npre, int npost, double* o0,
-                                         double* o1, int wide) noexcept nogil
+                                         double* o1, const double* b0, const double* b1,
+                                         int nb, int wide) noexcept nogil
     void dense_block "xd_dense_block" (const double* wt, const double* src, int npre, int npost,
                                        double* out) noexcept nogil

@@ -89,19 +89,19 @@ cdef inline void net_step(Net* n, const double* obs, int obs_stride,
             for i in range(n.ni):
                 act[i] = obs[r * obs_stride + i]
         r = 0
-        while r + 1 < n.nrobots:            # two robots at a time
+        while r + 1 < n.nrobots:            # two robots at a time, biases included
             dense_block2(n.wt + (r if n.nsets > 1 else 0) * n.set_weights,
                          n.wt + (r + 1 if n.nsets > 1 else 0) * n.set_weights,
                          n.act + r * n.nneurons, n.act + (r + 1) * n.nneurons, n.nneurons,
                          n.stride_rec, z + r * n.stride_rec, z + (r + 1) * n.stride_rec,
-                         n.wide)
+                         n.bias + (r if n.nsets > 1 else 0) * n.set_bias,
+                         n.bias + (r + 1 if n.nsets > 1 else 0) * n.set_bias, nrec, n.wide)
             r += 2
         if r < n.nrobots:
-            dense_block(n.wt + (r if n.nsets > 1 else 0) * n.set_weights,
-                        n.act + r * n.nneurons, n.nneurons, n.stride_rec, z + r * n.stride_rec)
-        for r in range(n.nrobots):
-            b = n.bias + (r if n.nsets > 1 else 0) * n.set_bias
             zr = z + r * n.stride_rec
+            b = n.bias + (r if n.nsets > 1 else 0) * n.set_bias
+            dense_block(n.wt + (r if n.nsets > 1 else 0) * n.set_weights,
+                        n.act + r * n.nneurons, n.nneurons, n.stride_rec, zr)
             for j in range(nrec):
                 zr[j] = zr[j] + b[j]
         if n.afun == n.ofun and n.afun == 2:
