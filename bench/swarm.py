@@ -36,7 +36,9 @@ from xdisc import NINPUTS, Simulator  # noqa: E402
 
 REFERENCE = {("aggregation", "normal"): 78_000, ("aggregation", "xavier"): 86_000,
              ("foraging", "normal"): 24_000, ("foraging", "xavier"): 46_000}
-TARGET_RATIO = 3.0
+# the targets with N(0,1) parameters (about 3x the reference for aggregation; the
+# foraging figure is the 100,000, i.e. more than 3 x 24,000)
+TARGET = {"aggregation": 250_000, "foraging": 100_000}
 
 
 def network(task: str, nrobots: int) -> Network:
@@ -142,8 +144,8 @@ def main() -> None:
                   f"({r['env_steps_per_s']:,.0f} env steps/s)")
     results["robot_steps_per_s_normal"] = scaling
     agg, forage = results["aggregation_normal"], results["foraging_normal"]
-    met = (agg["ratio_vs_reference"] >= TARGET_RATIO  # type: ignore[index]
-           and forage["ratio_vs_reference"] >= TARGET_RATIO)  # type: ignore[index]
+    met = (agg["env_steps_per_s"] >= TARGET["aggregation"]  # type: ignore[index]
+           and forage["env_steps_per_s"] >= TARGET["foraging"])  # type: ignore[index]
     results["target_met"] = None if args.quick else bool(met)   # quick runs are too short
     print(json.dumps(results))
 
