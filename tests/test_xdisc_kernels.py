@@ -121,7 +121,6 @@ def test_sensing_identical_with_camera_lanes_on_and_off(task):
         for lanes in (True, False):
             sim.vector_sensing = lanes
             sim.set_poses(poses)
-            sim.sense()                         # refreshes the cached headings
             sim.step(actions)
             moved.append(sim.poses)
         assert np.array_equal(_bits(moved[0]), _bits(moved[1]))

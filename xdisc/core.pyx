@@ -309,6 +309,7 @@ cdef class Simulator:
         self._buf["x"][:] = p[:, 0]
         self._buf["y"][:] = p[:, 1]
         self._buf["th"][:] = np.mod(p[:, 2], 2 * np.pi)
+        refresh_trig(&self.w)           # the cached cos/sin of the headings, used by step
 
     def set_leds(self, red, blue):
         self._buf["red"][:] = np.asarray(red, dtype=bool)
