@@ -140,3 +140,21 @@ def test_episodes_identical_with_every_lane_kernel_on_and_off(task, nrobots, het
     assert not (sim.vector_tanh or sim.vector_dense or sim.vector_sensing)
     assert fits[0][1] == fits[1][1]
     assert np.array_equal(_bits(fits[0][0]), _bits(fits[1][0]))
+
+
+def test_inline_fmax_fmin_follow_libm():
+    """The branch-free fmax/fmin of the camera: maxsd/minsd for ordered operands (the second
+    operand on ties, e.g. signed zeros), the other operand when one is NaN, NaN for two."""
+    rng = np.random.default_rng(5)
+    vals = np.array([np.nan, -np.inf, np.inf, 0.0, -0.0, 1.0, -1.0, 1e-300, np.pi])
+    x = np.concatenate([np.repeat(vals, vals.size), rng.standard_normal(1000)])
+    y = np.concatenate([np.tile(vals, vals.size), rng.standard_normal(1000)])
+    mx, mn = core.min_max(x, y)
+    want_max = np.where(np.isnan(y), x, np.where(x > y, x, y))
+    want_min = np.where(np.isnan(y), x, np.where(x < y, x, y))
+    assert np.array_equal(_bits(mx), _bits(want_max))
+    assert np.array_equal(_bits(mn), _bits(want_min))
+    # the C99 values (numpy's fmax/fmin) wherever the result is not a signed-zero tie
+    tie = (x == y) & (x == 0.0)
+    assert np.array_equal(mx[~tie], np.fmax(x, y)[~tie], equal_nan=True)
+    assert np.array_equal(mn[~tie], np.fmin(x, y)[~tie], equal_nan=True)

@@ -19,15 +19,15 @@ from xdisc.fastmath cimport avx2_usable  # noqa: F401  (the C kernels of cam_tri
 cdef extern from *:
     """
     #include <math.h>
-    /* fmax/fmin as libm computes them on x86-64 (maxsd/minsd for ordered operands), inline;
-       NaN operands go to libm */
+    /* fmax/fmin as libm computes them on x86-64 (maxsd/minsd for ordered operands; with
+       one NaN operand the other one, with two a NaN), inline and without branches */
     static inline double xd_fmax(double x, double y) {
-        if (x != x || y != y) return fmax(x, y);
-        return x > y ? x : y;
+        const double m = x > y ? x : y;
+        return y != y ? x : m;
     }
     static inline double xd_fmin(double x, double y) {
-        if (x != x || y != y) return fmin(x, y);
-        return x < y ? x : y;
+        const double m = x < y ? x : y;
+        return y != y ? x : m;
     }
     /* w if w > 0, else +0.0 (NaN too): maxsd's semantics, no branch */
     static inline double xd_pos_part(double w) { return w > 0.0 ? w : 0.0; }

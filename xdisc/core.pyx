@@ -18,7 +18,7 @@ from xdisc.fastmath cimport (
 from xdisc.network cimport (
     NET_FEEDFORWARD, NET_FULLY_RECURRENT, Net, net_activate, net_reset, net_step,
 )
-from xdisc.camera cimport cam_trig
+from xdisc.camera cimport cam_trig, fmax as xd_fmax, fmin as xd_fmin
 from xdisc.world cimport (
     FOOD_GRID, FORAGE_NEST_RADIUS, ROBOT_RADIUS, TASK_AGGREGATION, TASK_FORAGING,
     BATTERY_FULL, World, aggregation_fitness, refresh_trig, sense_all, world_reset, world_step,
@@ -537,3 +537,22 @@ def camera_trig(lx, ly, d, bearing, fx, fy, bint lanes):
     perp = -arrs[5] * ux + arrs[4] * uy
     split[~(np.abs(perp) > s_)] = np.nan
     return tuple(outs)
+
+
+def min_max(x, y):
+    """The camera's inline fmax and fmin (camera.pxd) on arrays, for tests: (fmax, fmin)."""
+    cdef cnp.ndarray xx = np.ascontiguousarray(x, dtype=np.float64).ravel()
+    cdef cnp.ndarray yy = np.ascontiguousarray(y, dtype=np.float64).ravel()
+    if yy.shape[0] != xx.shape[0]:
+        raise ValueError("x and y must have the same size")
+    out_max = np.empty(xx.shape[0])
+    out_min = np.empty(xx.shape[0])
+    cdef double* px = dptr(xx)
+    cdef double* py = dptr(yy)
+    cdef double* omax = dptr(out_max)
+    cdef double* omin = dptr(out_min)
+    cdef Py_ssize_t k
+    for k in range(xx.shape[0]):
+        omax[k] = xd_fmax(px[k], py[k])
+        omin[k] = xd_fmin(px[k], py[k])
+    return out_max, out_min

@@ -54,8 +54,10 @@ cdef extern from *:
         const double ax = fabs(x), ay = fabs(y);
         const double mx = ax > ay ? ax : ay, mn = ax > ay ? ay : ax;
         if (mx == 0.0) return 0.0;
-        double a = mn / mx, base = 0.0;
-        if (a > XD_AT_T8) { a = (a - 1.0) / (a + 1.0); base = XD_AT_PI4; }
+        /* the octant reduction by selections (both candidates computed), not branches */
+        const double a0 = mn / mx, a1 = (a0 - 1.0) / (a0 + 1.0);
+        const int big = a0 > XD_AT_T8;
+        const double a = big ? a1 : a0, base = big ? XD_AT_PI4 : 0.0;
         const double z = a * a;
         double p = XD_AT_C0;
         p = p * z + XD_AT_C1;
@@ -64,9 +66,9 @@ cdef extern from *:
         p = p * z + XD_AT_C4;
         p = p * z + XD_AT_C5;
         p = p * z + XD_AT_C6;
-        double r = base + (a + a * z * p);
-        if (ay > ax) r = XD_AT_PI2 - r;
-        if (x < 0.0) r = XD_AT_PI - r;
+        const double r0 = base + (a + a * z * p), r1 = XD_AT_PI2 - r0;
+        const double r2 = ay > ax ? r1 : r0, r3 = XD_AT_PI - r2;
+        const double r = x < 0.0 ? r3 : r2;
         return y < 0.0 ? -r : r;
     }
     static inline double xd_fast_asin(double s) {
@@ -472,20 +474,19 @@ cdef extern from *:
                                     const double *b0, const double *b1, int nb) {
         __m512d a0 = _mm512_setzero_pd(), a1 = _mm512_setzero_pd();
         __m512d b0v = _mm512_setzero_pd(), b1v = _mm512_setzero_pd();
+        const __m512d zero = _mm512_setzero_pd();
         for (int i = 0; i < npre; i++) {
-            const double x = s0[i], y = s1[i];
-            if (x != 0.0) {
-                const __m512d v = _mm512_set1_pd(x);
-                const double *r = w0 + (long)i * 16;
-                a0 = _mm512_add_pd(a0, _mm512_mul_pd(v, _mm512_loadu_pd(r)));
-                a1 = _mm512_add_pd(a1, _mm512_mul_pd(v, _mm512_loadu_pd(r + 8)));
-            }
-            if (y != 0.0) {
-                const __m512d v = _mm512_set1_pd(y);
-                const double *r = w1 + (long)i * 16;
-                b0v = _mm512_add_pd(b0v, _mm512_mul_pd(v, _mm512_loadu_pd(r)));
-                b1v = _mm512_add_pd(b1v, _mm512_mul_pd(v, _mm512_loadu_pd(r + 8)));
-            }
+            /* a source that is exactly 0 leaves the sums unchanged: masked adds instead of
+               branches (which the zero pattern of the sensors made unpredictable); the
+               lanes of a skipped source keep their value, as when the add is skipped */
+            const __m512d v = _mm512_set1_pd(s0[i]), u = _mm512_set1_pd(s1[i]);
+            const __mmask8 kx = _mm512_cmp_pd_mask(v, zero, _CMP_NEQ_UQ);
+            const __mmask8 ky = _mm512_cmp_pd_mask(u, zero, _CMP_NEQ_UQ);
+            const double *r = w0 + (long)i * 16, *q = w1 + (long)i * 16;
+            a0 = _mm512_mask_add_pd(a0, kx, a0, _mm512_mul_pd(v, _mm512_loadu_pd(r)));
+            a1 = _mm512_mask_add_pd(a1, kx, a1, _mm512_mul_pd(v, _mm512_loadu_pd(r + 8)));
+            b0v = _mm512_mask_add_pd(b0v, ky, b0v, _mm512_mul_pd(u, _mm512_loadu_pd(q)));
+            b1v = _mm512_mask_add_pd(b1v, ky, b1v, _mm512_mul_pd(u, _mm512_loadu_pd(q + 8)));
         }
         /* plus the biases of the first nb columns (sum, then + bias, as before) */
         const __mmask8 m0 = nb >= 8 ? 0xff : (__mmask8)((1u << nb) - 1);

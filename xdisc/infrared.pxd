@@ -87,12 +87,13 @@ cdef inline void ir_accumulate(const IRTables* t, bint robot, double gap, double
                                double* acc) noexcept nogil:
     """Add one object's response to the 8 accumulators ``acc`` (bearing in radians)."""
     cdef double deg = bearing * (180.0 / M_PI)
-    if deg < 0.0:                      # bearings arrive within a few turns of [0, 360)
-        deg += 360.0
-        if deg < 0.0:
-            deg += 360.0
-    elif deg >= 360.0:
-        deg -= 360.0
+    # bearings arrive within a few turns of [0, 360): one turn added or taken by selections
+    # (twice added below -360), not branches
+    cdef double up = deg + 360.0, down = deg - 360.0
+    cdef double up2 = up + 360.0
+    up = up2 if up < 0.0 else up
+    down = down if deg >= 360.0 else deg
+    deg = up if deg < 0.0 else down
     if deg < 0.0 or deg >= 360.0:
         deg = deg - 360.0 * floor(deg / 360.0)
     cdef int i = <int>deg
