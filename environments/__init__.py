@@ -59,12 +59,10 @@ def _register_all() -> None:
     else:
         policy.register()
     for name in _MODULES:
-        try:
-            module = importlib.import_module(f"{__name__}.{name}")
+        try:  # register() may import a compiled module (xdisc) that cannot load here
+            importlib.import_module(f"{__name__}.{name}").register()
         except ImportError as err:
             UNAVAILABLE[name] = str(err)
-            continue
-        module.register()
 
 
 _register_all()
