@@ -34,7 +34,7 @@ from .strategy import Strategy
 from .task import Task
 
 __all__ = ["CHECKPOINT_FORMAT", "LOOP_OPTIONS", "NORM_EPISODE_SHARE", "PAPER_ES", "Progress",
-           "Run", "RunSummary"]
+           "Run", "RunSummary", "step_budget"]
 
 LOOP_OPTIONS: tuple[Option, ...] = (
     Option("maxmsteps", float, 1.0, "budget in millions of environment steps (every episode, "
@@ -111,6 +111,11 @@ class RunSummary:
     resumed: bool
 
 
+def step_budget(exp: Experiment) -> int:
+    """The run's budget in environment steps (``maxmsteps`` millions)."""
+    return int(round(exp.algo_opts["maxmsteps"] * 1e6))
+
+
 def _hms(seconds: float) -> str:
     seconds = int(round(seconds))
     h, rest = divmod(seconds, 3600)
@@ -131,7 +136,7 @@ class Run:
         self.evaluator = evaluator
         self.progress = progress
         self.clock = clock
-        self.budget = int(round(exp.algo_opts["maxmsteps"] * 1e6))
+        self.budget = step_budget(exp)
         self.strategy: Strategy = exp.build_strategy(task.initial_genome(seeds.init_seed(seed)))
         self.gen = 0
         self.steps = 0

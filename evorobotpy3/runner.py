@@ -16,8 +16,8 @@ import numpy as np
 
 from . import runfiles, seeds
 from .config import Experiment
-from .evaluation import Evaluator, create_evaluator
-from .evoalgo import LOOP_OPTIONS, PAPER_ES, Progress, Run, RunSummary, variant_label
+from .evaluation import Evaluator, SerialEvaluator, create_evaluator
+from .evoalgo import LOOP_OPTIONS, PAPER_ES, Progress, Run, RunSummary, step_budget, variant_label
 from .options import ConfigError
 from .task import Task
 
@@ -83,7 +83,7 @@ def describe(exp: Experiment, task: Task) -> list[str]:
         lines.append(f"[{section}]")
         for name, value in values.items():
             lines.append(f"  {name:<20} {value!s:<14} ({exp.sources.get((section, name), '?')})")
-    budget = int(round(exp.algo_opts["maxmsteps"] * 1e6))
+    budget = step_budget(exp)
     lines.append(f"evaluations  {k} per generation x {task.episodes} episode(s), "
                  f"post-evaluation {task.pepisodes} episode(s)")
     lines.append(f"budget       {budget} environment steps "
@@ -101,23 +101,23 @@ class RunOutcome:
     summary: RunSummary | None
 
 
-def _run_payload(paths: runfiles.RunPaths) -> dict:
+def _completed_steps(paths: runfiles.RunPaths, exp: Experiment) -> int | None:
+    """Steps of the run of ``paths`` if it finished with the settings of ``exp`` (its
+    budget may have been smaller), else None."""
     try:
         payload = json.loads(paths.json.read_text(encoding="utf-8"))
     except (OSError, ValueError):
-        return {}
-    return payload if isinstance(payload, dict) else {}
-
-
-def _budget(exp: Experiment) -> int:
-    return int(round(exp.algo_opts["maxmsteps"] * 1e6))
+        return None
+    if (isinstance(payload, dict) and payload.get("finished")
+            and payload.get("fingerprint") == exp.fingerprint()):
+        return int(payload.get("steps", 0))
+    return None
 
 
 def _finished(paths: runfiles.RunPaths, exp: Experiment) -> bool:
     """The run of ``paths`` is complete for ``exp`` (same settings, budget reached)."""
-    payload = _run_payload(paths)
-    return (bool(payload.get("finished")) and payload.get("fingerprint") == exp.fingerprint()
-            and int(payload.get("steps", 0)) >= _budget(exp))
+    steps = _completed_steps(paths, exp)
+    return steps is not None and steps >= step_budget(exp)
 
 
 def preflight(exp: Experiment, folder: Path, run_seeds: Sequence[int],
@@ -130,20 +130,11 @@ def preflight(exp: Experiment, folder: Path, run_seeds: Sequence[int],
     task = exp.build_task()
     try:
         pending = [s for s in run_seeds if not _finished(runfiles.RunPaths(folder, s), exp)]
-        run = Run(exp, task, run_seeds[0] if run_seeds else 1, folder, _NoEvaluator())
+        run = Run(exp, task, run_seeds[0] if run_seeds else 1, folder, SerialEvaluator(task))
         if check_folder:
             runfiles.check_output_folder(folder, run.estimated_file_bytes() * len(pending))
     finally:
         task.close()
-
-
-class _NoEvaluator:
-    """Stands in for an evaluator where a Run is only built to inspect it."""
-
-    is_root = True
-
-    def set_task_state(self, state: object) -> None:
-        pass
 
 
 def evolve(exp: Experiment, run_seeds: Sequence[int], folder: Path, workers: int = 1,
@@ -204,10 +195,10 @@ def _one_run(exp: Experiment, task: Task, fresh_state: dict, paths: runfiles.Run
             runfiles.remove_temporaries(output)
     started = any(p.exists() for p in paths.outputs)
     if started and not (resume or force):
-        payload = _run_payload(paths)
-        if payload.get("finished") and payload.get("fingerprint") == exp.fingerprint():
-            raise ConfigError(f"{folder}: seed {seed} finished {payload.get('steps')} steps; "
-                              f"maxmsteps now asks for {_budget(exp)}: use --resume to "
+        done = _completed_steps(paths, exp)
+        if done is not None:
+            raise ConfigError(f"{folder}: seed {seed} finished {done} steps; "
+                              f"maxmsteps now asks for {step_budget(exp)}: use --resume to "
                               "extend it or --force to start it again")
         raise ConfigError(f"{folder}: seed {seed} has an unfinished run; use --resume "
                           "to continue it or --force to start it again")
