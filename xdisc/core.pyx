@@ -19,6 +19,7 @@ from xdisc.network cimport (
     NET_FEEDFORWARD, NET_FULLY_RECURRENT, Net, net_activate, net_reset, net_step,
 )
 from xdisc.camera cimport cam_trig, fmax as xd_fmax, fmin as xd_fmin
+from xdisc.sincos cimport sincos_n
 from xdisc.world cimport (
     FOOD_GRID, FORAGE_NEST_RADIUS, ROBOT_RADIUS, TASK_AGGREGATION, TASK_FORAGING,
     BATTERY_FULL, World, aggregation_fitness, refresh_trig, sense_all, world_reset, world_step,
@@ -92,8 +93,9 @@ cdef class Simulator:
             "cam_start": np.zeros(n + 1, np.intc), "cam_idx": np.zeros(n * n, np.intc),
         }
         b["tmp_idx"] = np.zeros(n, np.intc)
-        for name in ("tmp_d2", "tmp_lx", "tmp_ly", "tmp_bear"):
+        for name in ("tmp_d2", "tmp_lx", "tmp_ly", "tmp_bear", "mv_th", "mv_rc", "mv_c", "mv_s"):
             b[name] = np.zeros(n)
+        b["mv_turn"] = np.zeros(n, dtype=np.int8)
         for name in ("cam_d", "cam_lx", "cam_ly", "cam_bear", "cam_fx", "cam_fy",
                      "cam_s", "cam_beta", "cam_alpha", "cam_ux", "cam_uy", "cam_cpsi",
                      "cam_split"):
@@ -162,6 +164,11 @@ cdef class Simulator:
         w.cam_split = dptr(b["cam_split"])
         w.occ_lo = dptr(b["occ_lo"])
         w.occ_hi = dptr(b["occ_hi"])
+        w.mv_th = dptr(b["mv_th"])
+        w.mv_rc = dptr(b["mv_rc"])
+        w.mv_c = dptr(b["mv_c"])
+        w.mv_s = dptr(b["mv_s"])
+        w.mv_turn = <signed char*>cnp.PyArray_DATA(b["mv_turn"])
         w.ir.h_wall = dptr(b["h_wall"])
         w.ir.h_robot = dptr(b["h_robot"])
         w.ir.a_wall = dptr(b["a_wall"])
@@ -247,8 +254,9 @@ cdef class Simulator:
     def vector_sensing(self):
         """Whether the world's kernels run on lanes (bit-identical either way).
 
-        The camera's trigonometry on 4 lanes (AVX2), the 8 IR units' table lookups and the
-        robots' overlap test on 8 lanes (AVX-512F); on where this CPU has them (checked at
+        The camera's trigonometry and the headings' sin/cos on 4 lanes (AVX2), the 8 IR
+        units' table lookups and the robots' overlap test on 8 lanes (AVX-512F); on where
+        this CPU has them (checked at
         construction); can be set to False (and back) to compare with the scalar kernels.
         """
         return bool(self.w.vec or self.w.ir.wide or self.w.wide)
@@ -537,6 +545,18 @@ def camera_trig(lx, ly, d, bearing, fx, fy, bint lanes):
     perp = -arrs[5] * ux + arrs[4] * uy
     split[~(np.abs(perp) > s_)] = np.nan
     return tuple(outs)
+
+
+def sin_cos(x, bint lanes):
+    """The headings' sin and cos (sincos.pxd ``sincos_n``) on an array, for tests: (sin, cos).
+
+    ``lanes``: 4 lanes if usable here, else the scalar kernel.
+    """
+    cdef cnp.ndarray xx = np.ascontiguousarray(x, dtype=np.float64).ravel()
+    out_s = np.empty(xx.shape[0])
+    out_c = np.empty(xx.shape[0])
+    sincos_n(<int>xx.shape[0], dptr(xx), dptr(out_s), dptr(out_c), avx2_usable() if lanes else 0)
+    return out_s, out_c
 
 
 def min_max(x, y):

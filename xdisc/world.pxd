@@ -9,13 +9,14 @@ at their old positions); the task bookkeeping follows each move; then every robo
 See ``xdisc/README.md`` for the decisions taken where the reference simulator had bugs.
 """
 
-from libc.math cimport M_PI, cos, fabs, sin, sqrt
+from libc.math cimport M_PI, fabs, sqrt
 from libc.stdint cimport uint64_t
 
 from xdisc.camera cimport cam_in_view, cam_robot, cam_trig
 from xdisc.fastmath cimport fast_atan2
 from xdisc.infrared cimport IR_UNITS, IRTables, ir_accumulate
 from xdisc.rng cimport rng_range, rng_seed, rng_uniform
+from xdisc.sincos cimport sincos1, sincos_n
 
 cdef enum:
     TASK_AGGREGATION = 0
@@ -143,6 +144,11 @@ cdef struct World:
     double* cam_split
     double* occ_lo                  # (n + 1,) camera occluders
     double* occ_hi
+    double* mv_th                   # (n,) plan_moves: each robot's heading after its move,
+    double* mv_rc                   # turning radius term (the wheel step if straight),
+    double* mv_c                    # cos and sin of the new heading,
+    double* mv_s
+    signed char* mv_turn            # 0 straight, 1 turning left, -1 turning right
     uint64_t rng[4]
     IRTables ir
 
@@ -179,44 +185,55 @@ cdef inline void wheel_steps(double speed, double turn, double* left,
         right[0] = v * (1.0 - 4.0 * (u - 0.5))
 
 
-cdef inline void move_pose(double* x, double* y, double* th, double* c, double* s,
-                           double left, double right) noexcept nogil:
-    """Differential-drive motion along the exact arc for the given wheel displacements.
+cdef inline void plan_moves(World* w, const double* actions) noexcept nogil:
+    """Every robot's differential-drive move along the exact arc, as if it were alone.
 
-    ``c``/``s`` hold cos/sin of the heading and are updated with it.
+    A robot's move depends only on its own pose and action (collisions are tested after, in
+    robot order), so the new headings' cos/sin are computed for all robots in one pass
+    (``sincos_n``, 4 lanes where available).  Straight moves keep the cached cos/sin.
     """
-    cdef double old = th[0], new, w, rc, cn, sn
-    if fabs(left - right) < STRAIGHT_EPS:
-        x[0] += right * c[0]
-        y[0] += right * s[0]
+    cdef int i
+    cdef double left, right, wt
+    for i in range(w.n):
+        wheel_steps(actions[4 * i], actions[4 * i + 1], &left, &right)
+        if fabs(left - right) < STRAIGHT_EPS:
+            w.mv_turn[i] = 0
+            w.mv_th[i] = w.th[i]
+            w.mv_rc[i] = right
+        elif left < right:
+            wt = (right - left) / AXLE
+            w.mv_turn[i] = 1
+            w.mv_th[i] = w.th[i] + wt
+            w.mv_rc[i] = left / wt + 0.5 * AXLE
+        else:
+            wt = (left - right) / AXLE
+            w.mv_turn[i] = -1
+            w.mv_th[i] = w.th[i] - wt
+            w.mv_rc[i] = right / wt + 0.5 * AXLE
+    sincos_n(w.n, w.mv_th, w.mv_s, w.mv_c, w.vec)
+
+
+cdef inline void apply_move(World* w, int i) noexcept nogil:
+    """Move robot i as planned by ``plan_moves`` (pose and cached cos/sin)."""
+    cdef double rc = w.mv_rc[i], cn = w.mv_c[i], sn = w.mv_s[i]
+    if w.mv_turn[i] == 0:
+        w.x[i] += rc * w.cth[i]
+        w.y[i] += rc * w.sth[i]
         return
-    if left < right:
-        w = (right - left) / AXLE
-        new = old + w
-        cn = cos(new)
-        sn = sin(new)
-        rc = left / w + 0.5 * AXLE
-        x[0] += rc * (sn - s[0])
-        y[0] -= rc * (cn - c[0])
+    if w.mv_turn[i] > 0:
+        w.x[i] += rc * (sn - w.sth[i])
+        w.y[i] -= rc * (cn - w.cth[i])
     else:
-        w = (left - right) / AXLE
-        new = old - w
-        cn = cos(new)
-        sn = sin(new)
-        rc = right / w + 0.5 * AXLE
-        x[0] -= rc * (sn - s[0])
-        y[0] += rc * (cn - c[0])
-    th[0] = wrap_angle(new)
-    c[0] = cn
-    s[0] = sn
+        w.x[i] -= rc * (sn - w.sth[i])
+        w.y[i] += rc * (cn - w.cth[i])
+    w.th[i] = wrap_angle(w.mv_th[i])
+    w.cth[i] = cn
+    w.sth[i] = sn
 
 
 cdef inline void refresh_trig(World* w) noexcept nogil:
     """Recompute the cached cos/sin of every heading (after placing robots)."""
-    cdef int i
-    for i in range(w.n):
-        w.cth[i] = cos(w.th[i])
-        w.sth[i] = sin(w.th[i])
+    sincos_n(w.n, w.th, w.sth, w.cth, w.vec)
 
 
 cdef inline bint collides(const World* w, int i) noexcept nogil:
@@ -297,7 +314,7 @@ cdef inline int place_foraging(World* w) noexcept nogil:
     w.nest_y = rng_range(w.rng, FORAGE_NEST_MARGIN, w.arena - FORAGE_NEST_MARGIN)
     cdef double disc = w.nest_r * 0.999999
     cdef int i, k, grow
-    cdef double x, y, th, rad, ang, lim = ROBOT_RADIUS + 1.0
+    cdef double x, y, th, rad, ang, sa, ca, lim = ROBOT_RADIUS + 1.0
     for i in range(w.n):
         grow = 0
         while True:
@@ -305,8 +322,9 @@ cdef inline int place_foraging(World* w) noexcept nogil:
                 th = rng_range(w.rng, 0.0, 2.0 * M_PI)
                 rad = disc * sqrt(rng_uniform(w.rng))
                 ang = rng_range(w.rng, 0.0, 2.0 * M_PI)
-                x = w.nest_x + rad * cos(ang)
-                y = w.nest_y + rad * sin(ang)
+                sincos1(ang, &sa, &ca)
+                x = w.nest_x + rad * ca
+                y = w.nest_y + rad * sa
                 if x <= lim or y <= lim or x >= w.arena - lim or y >= w.arena - lim:
                     continue
                 if nearest_robot_d2(w, i, x, y) < FORAGE_ROBOT_DIST * FORAGE_ROBOT_DIST:
@@ -520,17 +538,17 @@ cdef inline int forage_bookkeeping(World* w, int i) noexcept nogil:
 cdef inline bint world_step(World* w, const double* actions, double* reward) noexcept nogil:
     """Advance one step with ``actions`` (n x 4); set ``reward``; return done."""
     cdef int i, alive = 0
-    cdef double ox, oy, oth, oc, os, left, right, r = 0.0
+    cdef double ox, oy, oth, oc, os, r = 0.0
     cdef const double* a
+    plan_moves(w, actions)
     for i in range(w.n):
         a = actions + 4 * i
-        wheel_steps(a[0], a[1], &left, &right)
         ox = w.x[i]
         oy = w.y[i]
         oth = w.th[i]
         oc = w.cth[i]
         os = w.sth[i]
-        move_pose(&w.x[i], &w.y[i], &w.th[i], &w.cth[i], &w.sth[i], left, right)
+        apply_move(w, i)
         if collides(w, i):
             w.x[i] = ox
             w.y[i] = oy
