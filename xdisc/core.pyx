@@ -88,7 +88,8 @@ cdef class Simulator:
             "carried": np.zeros(n, np.intc), "delivered": np.zeros(n, np.intc),
             "food": np.zeros(FOOD_GRID * FOOD_GRID, np.uint8),
             "obs": np.zeros((n, self.ninputs)), "nb_idx": np.zeros(n * n, np.intc),
-            "nb_d2": np.zeros(n * n), "nb_ang": np.zeros(n * n), "nb_count": np.zeros(n, np.intc),
+            "nb_d2": np.zeros(n * n), "nb_dx": np.zeros(n * n), "nb_dy": np.zeros(n * n),
+            "nb_ang": np.zeros(n * n), "nb_count": np.zeros(n, np.intc),
             "occ_lo": np.zeros(n + 1), "occ_hi": np.zeros(n + 1),
             "cam_start": np.zeros(n + 1, np.intc), "cam_idx": np.zeros(n * n, np.intc),
         }
@@ -138,6 +139,8 @@ cdef class Simulator:
         w.obs = dptr(b["obs"])
         w.nb_idx = <int*>cnp.PyArray_DATA(b["nb_idx"])
         w.nb_d2 = dptr(b["nb_d2"])
+        w.nb_dx = dptr(b["nb_dx"])
+        w.nb_dy = dptr(b["nb_dy"])
         w.nb_ang = dptr(b["nb_ang"])
         w.nb_count = <int*>cnp.PyArray_DATA(b["nb_count"])
         w.vec = avx2_usable()

@@ -79,8 +79,67 @@ cdef extern from *:
         }
         return 0;
     }
+    /* The camera candidates of one robot among its c neighbours (world.pxd sense_all):
+       those within camera range whose disc meets the field of view, in neighbour order,
+       with their position in the observer's frame, squared distance and bearing relative to
+       its heading.  8 neighbours at a time (AVX-512F) with the scalar loop's operations
+       (mul, mul, add; the in-view test of xd_cam_in_view lane by lane), so the same values
+       and decisions; the kept lanes are compressed into the outputs.  Returns their count. */
+    __attribute__((target("avx512f")))
+    static int xd_cam_gather8(int c, const int *idx, const double *d2_, const double *dx_,
+                              const double *dy_, const double *ang_, double th, double ch,
+                              double sh, double cam2, double radius, double cos_half,
+                              double sin_half, int *oidx, double *od2, double *olx,
+                              double *oly, double *obear) {
+        const __m512d absm = _mm512_castsi512_pd(_mm512_set1_epi64(0x7fffffffffffffffLL));
+        const __m512d sgn = _mm512_castsi512_pd(_mm512_set1_epi64((long long)0x8000000000000000ULL));
+        const __m512d vch = _mm512_set1_pd(ch), vsh = _mm512_set1_pd(sh);
+        const __m512d vc = _mm512_set1_pd(cos_half), vs = _mm512_set1_pd(sin_half);
+        const __m512d vr = _mm512_set1_pd(radius), vth = _mm512_set1_pd(th);
+        const __m512d vr4 = _mm512_set1_pd(4.0 * radius * radius), vcam = _mm512_set1_pd(cam2);
+        const __m512d zero = _mm512_setzero_pd();
+        int nc = 0;
+        for (int k = 0; k < c; k += 8) {
+            const __mmask8 live = c - k >= 8 ? 0xff : (__mmask8)((1u << (c - k)) - 1);
+            const __m512d dx = _mm512_maskz_loadu_pd(live, dx_ + k);
+            const __m512d dy = _mm512_maskz_loadu_pd(live, dy_ + k);
+            const __m512d d2 = _mm512_maskz_loadu_pd(live, d2_ + k);
+            const __m512d lx = _mm512_add_pd(_mm512_mul_pd(dx, vch), _mm512_mul_pd(dy, vsh));
+            const __m512d ly = _mm512_add_pd(
+                _mm512_mul_pd(_mm512_castsi512_pd(_mm512_xor_si512(_mm512_castpd_si512(dx),
+                                                                   _mm512_castpd_si512(sgn))), vsh),
+                _mm512_mul_pd(dy, vch));
+            const __m512d aly = _mm512_castsi512_pd(_mm512_and_si512(_mm512_castpd_si512(ly),
+                                                                     _mm512_castpd_si512(absm)));
+            const __m512d along = _mm512_add_pd(_mm512_mul_pd(lx, vc), _mm512_mul_pd(aly, vs));
+            const __m512d across = _mm512_sub_pd(_mm512_mul_pd(aly, vc), _mm512_mul_pd(lx, vs));
+            const __mmask8 ahead = _mm512_cmp_pd_mask(along, zero, _CMP_GE_OQ);
+            const __mmask8 apex = _mm512_cmp_pd_mask(d2, vr4, _CMP_LT_OQ)
+                                  & _mm512_cmp_pd_mask(_mm512_sqrt_pd(d2), vr, _CMP_LT_OQ);
+            const __mmask8 inside = _mm512_cmp_pd_mask(_mm512_mul_pd(lx, vs),
+                                                       _mm512_mul_pd(aly, vc), _CMP_GE_OQ);
+            const __mmask8 keep = live & _mm512_cmp_pd_mask(d2, vcam, _CMP_LT_OQ)
+                & (inside | (ahead & _mm512_cmp_pd_mask(across, vr, _CMP_LT_OQ))
+                   | ((__mmask8)~ahead & apex));
+            if (!keep) continue;
+            _mm512_mask_compressstoreu_pd(olx + nc, keep, lx);
+            _mm512_mask_compressstoreu_pd(oly + nc, keep, ly);
+            _mm512_mask_compressstoreu_pd(od2 + nc, keep, d2);
+            _mm512_mask_compressstoreu_pd(obear + nc, keep, _mm512_sub_pd(
+                _mm512_maskz_loadu_pd(live, ang_ + k), vth));
+            _mm512_mask_compressstoreu_epi32(oidx + nc, (__mmask16)keep,
+                                             _mm512_maskz_loadu_epi32((__mmask16)live, idx + k));
+            nc += __builtin_popcount((unsigned)keep);
+        }
+        return nc;
+    }
     #else
     #define XD_VOVERLAP 0
+    static int xd_cam_gather8(int c, const int *idx, const double *d2_, const double *dx_,
+                              const double *dy_, const double *ang_, double th, double ch,
+                              double sh, double cam2, double radius, double cos_half,
+                              double sin_half, int *oidx, double *od2, double *olx,
+                              double *oly, double *obear) { return 0; }
     static int xd_any_overlap8(const double *x, const double *y, int n, int i, double xi,
                                double yi, double lim) { return 0; }
     #endif
@@ -88,6 +147,12 @@ cdef extern from *:
     const int VOVERLAP "XD_VOVERLAP"
     bint any_overlap8 "xd_any_overlap8" (const double* x, const double* y, int n, int i,
                                          double xi, double yi, double lim) noexcept nogil
+    int cam_gather8 "xd_cam_gather8" (int c, const int* idx, const double* d2,
+                                       const double* dx, const double* dy, const double* ang,
+                                       double th, double ch, double sh, double cam2,
+                                       double radius, double cos_half, double sin_half,
+                                       int* oidx, double* od2, double* olx, double* oly,
+                                       double* obear) noexcept nogil
 
 
 cdef struct World:
@@ -118,10 +183,12 @@ cdef struct World:
     double* obs                     # (n, ninputs)
     int* nb_idx                     # (n, n) neighbours within sensing range
     double* nb_d2
+    double* nb_dx                   # the neighbour's position minus the robot's
+    double* nb_dy
     double* nb_ang                  # world bearing to the neighbour (IR range), else > 1e8
     int* nb_count
     int vec                         # 4-lane camera kernels (cam_trig; AVX2)
-    int wide                        # 8-lane overlap test (any_overlap8; AVX-512F)
+    int wide                        # 8 lanes (AVX-512F): overlap test, camera gathering
     int* cam_start                  # (n + 1,) robot i's camera candidates: cam_start[i]..[i+1]
     int* tmp_idx                    # (n,) one robot's camera candidates, unsorted
     double* tmp_d2
@@ -373,10 +440,14 @@ cdef inline void sense_all(World* w) noexcept nogil:
                 ang = fast_atan2(dy, dx) if d2 < ir2 else NO_ANGLE
                 w.nb_idx[i * n + w.nb_count[i]] = j
                 w.nb_d2[i * n + w.nb_count[i]] = d2
+                w.nb_dx[i * n + w.nb_count[i]] = dx
+                w.nb_dy[i * n + w.nb_count[i]] = dy
                 w.nb_ang[i * n + w.nb_count[i]] = ang
                 w.nb_count[i] += 1
                 w.nb_idx[j * n + w.nb_count[j]] = i
                 w.nb_d2[j * n + w.nb_count[j]] = d2
+                w.nb_dx[j * n + w.nb_count[j]] = -dx      # exactly x[i] - x[j]
+                w.nb_dy[j * n + w.nb_count[j]] = -dy
                 w.nb_ang[j * n + w.nb_count[j]] = ang + M_PI if d2 < ir2 else NO_ANGLE
                 w.nb_count[j] += 1
     for i in range(n):
@@ -407,23 +478,29 @@ cdef inline void sense_all(World* w) noexcept nogil:
             if o[k] > 1.0:
                 o[k] = 1.0
         # camera candidates: the neighbours in range whose disc meets the field of view
-        # (gathered without branches into the scratch arrays), then nearest first: each
+        # (gathered without branches into the scratch arrays, 8 neighbours at a time on
+        # AVX-512: cam_gather8), then nearest first: each
         # goes to its rank, ties in neighbour order (what a stable insertion sort gives)
         ch = w.cth[i]
         sh = w.sth[i]
         nc = 0
-        for k in range(c):
-            j = idx[k]
-            dx = w.x[j] - w.x[i]
-            dy = w.y[j] - w.y[i]
-            lx = dx * ch + dy * sh
-            ly = -dx * sh + dy * ch
-            w.tmp_idx[nc] = j
-            w.tmp_d2[nc] = dd[k]
-            w.tmp_lx[nc] = lx
-            w.tmp_ly[nc] = ly
-            w.tmp_bear[nc] = aa[k] - w.th[i]
-            nc += (dd[k] < cam2) & cam_in_view(lx, ly, dd[k], R, w.cos_half, w.sin_half)
+        if VOVERLAP and w.wide and c >= 4:       # (fewer: the loop is cheaper)
+            nc = cam_gather8(c, idx, dd, w.nb_dx + i * n, w.nb_dy + i * n, aa, w.th[i], ch, sh,
+                             cam2, R, w.cos_half, w.sin_half, w.tmp_idx, w.tmp_d2, w.tmp_lx,
+                             w.tmp_ly, w.tmp_bear)
+        else:
+            for k in range(c):
+                j = idx[k]
+                dx = w.nb_dx[i * n + k]
+                dy = w.nb_dy[i * n + k]
+                lx = dx * ch + dy * sh
+                ly = -dx * sh + dy * ch
+                w.tmp_idx[nc] = j
+                w.tmp_d2[nc] = dd[k]
+                w.tmp_lx[nc] = lx
+                w.tmp_ly[nc] = ly
+                w.tmp_bear[nc] = aa[k] - w.th[i]
+                nc += (dd[k] < cam2) & cam_in_view(lx, ly, dd[k], R, w.cos_half, w.sin_half)
         cs = total
         w.cam_start[i] = cs
         for k in range(nc):
