@@ -1,14 +1,19 @@
 """xdisc's vector kernels give bit-identical results to the scalar code they replace.
 
 The fused network computes tanh on 4 or 8 lanes (AVX2 + FMA, AVX-512) with an exp that
-repeats glibc's ``exp`` operation by operation, and two robots' sums at once (AVX-512); the
-camera's trigonometry runs on 4 lanes (AVX2).  These tests check the lanes against the
-scalar path and libm, the exp table against its definition, and whole episodes and sensing
-with the lanes on and off.
+repeats glibc's ``exp`` operation by operation, and its dense sums as chains of fused
+multiply-adds on FMA lanes (4 robots per pass on AVX-512F, 2 on AVX2 + FMA) or with C99
+``fma``; the camera's trigonometry runs on 4 lanes (AVX2).  These tests check the lanes
+against the scalar path and libm, the scalar sums against exactly rounded fma, the exp table
+against its definition, and whole episodes and sensing with the lanes on and off.
 """
 
 import math
+import shutil
+import subprocess
+import sys
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -127,16 +132,21 @@ def test_sensing_identical_with_camera_lanes_on_and_off(task):
 
 
 @pytest.mark.parametrize("task", ["aggregation", "foraging"])
-@pytest.mark.parametrize("nrobots,heterogeneous", [(10, 0), (7, 0), (5, 1)])
-def test_episodes_identical_with_every_lane_kernel_on_and_off(task, nrobots, heterogeneous):
+@pytest.mark.parametrize("arch", [2, 0])
+@pytest.mark.parametrize("nrobots,heterogeneous", [(10, 0), (7, 0), (5, 1), (13, 1), (2, 0)])
+def test_episodes_identical_with_every_lane_kernel_on_and_off(task, arch, nrobots,
+                                                              heterogeneous):
+    # robot counts: AVX-512's 4-robot passes with tails of 2, 3, 1 and 1 robots, and a tail
+    # alone (2); on an AVX2-only CPU, 2-robot passes with and without a single robot after
     sim = Simulator(task, nrobots=nrobots, maxsteps=300)
-    lay = net_layout(sim.ninputs, 4, 2, 10, 1, 1)
+    lay = net_layout(sim.ninputs, 4, arch, 10, 1, 1)
     nsets = nrobots if heterogeneous else 1
     params = np.random.default_rng(3).standard_normal(lay["nparams"] * nsets)
     fits = []
     for on in (True, False):
         sim.vector_tanh = sim.vector_dense = sim.vector_sensing = on
-        fits.append(sim.evaluate(params, [5, 6], heterogeneous=heterogeneous))
+        fits.append(sim.evaluate(params, [5, 6], architecture=arch,
+                                 heterogeneous=heterogeneous))
     assert not (sim.vector_tanh or sim.vector_dense or sim.vector_sensing)
     assert fits[0][1] == fits[1][1]
     assert np.array_equal(_bits(fits[0][0]), _bits(fits[1][0]))
@@ -158,3 +168,159 @@ def test_inline_fmax_fmin_follow_libm():
     tie = (x == y) & (x == 0.0)
     assert np.array_equal(mx[~tie], np.fmax(x, y)[~tie], equal_nan=True)
     assert np.array_equal(mn[~tie], np.fmin(x, y)[~tie], equal_nan=True)
+
+
+# --- the dense sums ------------------------------------------------------------------------
+# core.pyx exposes no dense-sum entry point, so a small extension that calls fastmath.pxd's
+# dense_rows is compiled for these tests (with setup.py's flags)
+
+_DENSE_PYX = '''# cython: language_level=3, boundscheck=False, wraparound=False
+from xdisc.fastmath cimport dense_lanes, dense_rows
+
+cdef extern from *:
+    """
+    static int xdt_avx2_fma(void) {
+    #if defined(__GNUC__) && defined(__x86_64__)
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    #else
+        return 0;
+    #endif
+    }
+    """
+    int xdt_avx2_fma()
+
+def lanes():
+    return dense_lanes()
+
+def avx2_fma():
+    return xdt_avx2_fma()
+
+def rows(size_t wt, long ws, size_t src, int ss, int npre, int npost, size_t out, int os,
+         size_t bias, int bs, int nb, int nrows, int lanes):
+    """dense_rows on the buffers at these addresses (contiguous float64 arrays)"""
+    dense_rows(<const double*>wt, ws, <const double*>src, ss, npre, npost, <double*>out, os,
+               <const double*>bias, bs, nb, nrows, lanes)
+'''
+
+_DENSE_SETUP = '''import sys
+from Cython.Build import cythonize
+from setuptools import Extension, setup
+setup(ext_modules=cythonize([Extension("xdt_dense", ["xdt_dense.pyx"],
+                                       extra_compile_args=["-O3", "-ffp-contract=off"])],
+                            include_path=[sys.argv[1]], language_level=3, quiet=True),
+      script_args=["build_ext", "--inplace", "-q"])
+'''
+
+
+@pytest.fixture(scope="module")
+def dense(tmp_path_factory):
+    pytest.importorskip("Cython")
+    if not (shutil.which("cc") or shutil.which("gcc")):
+        pytest.skip("no C compiler to build the dense-sum test extension")
+    root = Path(__file__).resolve().parent.parent
+    d = tmp_path_factory.mktemp("xdt_dense")
+    (d / "xdt_dense.pyx").write_text(_DENSE_PYX, encoding="utf-8")
+    (d / "setup_xdt.py").write_text(_DENSE_SETUP, encoding="utf-8")
+    done = subprocess.run([sys.executable, "setup_xdt.py", str(root)], cwd=d,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stdout + done.stderr
+    sys.path.insert(0, str(d))
+    try:
+        import xdt_dense
+    finally:
+        sys.path.remove(str(d))
+    return xdt_dense
+
+
+def _dense_case(rng, npre, npost, nrows, shared, os_extra=0):
+    """Random rows: sources with exact and negative zeros, tiny and unit values."""
+    ss = npre + int(rng.integers(0, 3))
+    src = rng.standard_normal(nrows * ss) * rng.choice([1.0, 1e-3, 40.0], nrows * ss)
+    kind = rng.random(nrows * ss)
+    src[kind < 0.3] = 0.0
+    src[(kind >= 0.3) & (kind < 0.4)] = -0.0
+    src[(kind >= 0.4) & (kind < 0.45)] = rng.choice([1.0, -1.0, 1e-160, -3e-170], 1)[0]
+    nsets = 1 if shared else nrows
+    ws = npre * npost
+    wt = rng.standard_normal(nsets * ws) * rng.choice([1.0, 0.1, 1e-150], nsets * ws)
+    wt[rng.random(wt.size) < 0.1] = 0.0
+    wt[rng.random(wt.size) < 0.05] = -0.0
+    nb = int(rng.integers(0, npost + 1))
+    bs = npost
+    bias = rng.standard_normal(nsets * bs)
+    bias[rng.random(bias.size) < 0.2] = 0.0
+    bias[rng.random(bias.size) < 0.1] = -0.0
+    os = npost + os_extra
+    return dict(wt=wt, ws=0 if shared else ws, src=src, ss=ss, npre=npre, npost=npost, os=os,
+                bias=bias, bs=0 if shared else bs, nb=nb, nrows=nrows)
+
+
+def _dense_run(mod, case, lanes):
+    out = np.full(case["nrows"] * case["os"], np.nan)
+    wt, src, bias = (np.ascontiguousarray(case[k], dtype=np.float64) for k in ("wt", "src", "bias"))
+    mod.rows(wt.ctypes.data, case["ws"], src.ctypes.data, case["ss"], case["npre"],
+             case["npost"], out.ctypes.data, case["os"], bias.ctypes.data, case["bs"],
+             case["nb"], case["nrows"], lanes)
+    return out
+
+
+def _fma(a, b, c):
+    """fma(a, b, c) rounded once (round to nearest even), with IEEE's signs of zero."""
+    exact = Fraction(a) * Fraction(b) + Fraction(c)
+    if exact != 0:
+        return float(exact)            # int / int: correctly rounded, keeps the sign of 0
+    if a * b == 0.0 and c == 0.0:      # (+-0) + (+-0): -0 only when both are -0
+        negative = math.copysign(1.0, a) * math.copysign(1.0, b) < 0
+        return -0.0 if negative and math.copysign(1.0, c) < 0 else 0.0
+    return 0.0                         # x + (-x)
+
+
+def test_fma_reference_rounds_once():
+    assert _fma(1.0 + 2.0 ** -30, 1.0 - 2.0 ** -30, -1.0) == -(2.0 ** -60)
+    assert (1.0 + 2.0 ** -30) * (1.0 - 2.0 ** -30) - 1.0 == 0.0
+    assert math.copysign(1.0, _fma(-0.0, 1.0, -0.0)) < 0
+    assert math.copysign(1.0, _fma(0.0, -1.0, 0.0)) > 0
+    assert math.copysign(1.0, _fma(-1e-200, 1e-200, 0.0)) < 0    # underflow to -0
+
+
+@pytest.mark.parametrize("npost", [16, 5, 20])
+def test_scalar_dense_sums_are_fma_chains_plus_bias(dense, npost):
+    rng = np.random.default_rng(100 + npost)
+    for npre in (1, 2, 7, 28, 33):
+        for nrows, shared in ((1, True), (3, False), (2, True)):
+            case = _dense_case(rng, npre, npost, nrows, shared, os_extra=npost % 3)
+            got = _dense_run(dense, case, 0)
+            want = np.full_like(got, np.nan)
+            for r in range(nrows):
+                w = case["wt"][r * case["ws"]:][:npre * npost].reshape(npre, npost)
+                s = case["src"][r * case["ss"]:][:npre]
+                b = case["bias"][r * case["bs"]:]
+                for j in range(npost):
+                    acc = 0.0
+                    for i in range(npre):
+                        acc = _fma(float(s[i]), float(w[i, j]), acc)
+                    want[r * case["os"] + j] = acc + b[j] if j < case["nb"] else acc
+            assert np.array_equal(_bits(got), _bits(want))
+
+
+def test_dense_lanes_equal_scalar_fma_bit_for_bit(dense):
+    widths = [w for w in (8, 4) if (w == 8 and dense.lanes() == 8)
+              or (w == 4 and dense.avx2_fma())]
+    if not widths:
+        pytest.skip("no FMA lanes on this CPU")
+    rng = np.random.default_rng(17)
+    for npre in range(1, 41):
+        for nrows in range(1, 14):
+            for shared in (True, False):
+                case = _dense_case(rng, npre, 16, nrows, shared, os_extra=int(rng.integers(0, 3)))
+                scalar = _dense_run(dense, case, 0)
+                for width in widths:
+                    assert np.array_equal(_bits(_dense_run(dense, case, width)), _bits(scalar)), (
+                        npre, nrows, shared, width)
+
+
+def test_dense_lanes_match_the_cpu(dense):
+    assert dense.lanes() in (0, 4, 8)
+    sim = Simulator("aggregation", nrobots=4, maxsteps=5)
+    assert sim.vector_dense == bool(dense.lanes())

@@ -13,7 +13,8 @@ cimport numpy as cnp
 from libc.stdint cimport uint64_t
 
 from xdisc.fastmath cimport (
-    avx2_usable, avx512_usable, exp_tab_entry, fast_asin, fast_atan2, tanh_rows, vexp_usable,
+    avx2_usable, avx512_usable, dense_lanes, exp_tab_entry, fast_asin, fast_atan2, tanh_rows,
+    vexp_usable,
 )
 from xdisc.network cimport (
     NET_FEEDFORWARD, NET_FULLY_RECURRENT, Net, net_activate, net_reset, net_step,
@@ -55,7 +56,7 @@ cdef class Simulator:
     cdef dict _buf
     cdef cnp.ndarray _actions
     cdef int _vexp
-    cdef int _wide
+    cdef int _dense
 
     def __init__(self, str task="aggregation", int nrobots=10, int maxsteps=1000,
                  double arena=5000.0, double fov=90.0, double cam_range=1000.0,
@@ -102,7 +103,7 @@ cdef class Simulator:
         self._buf = b
         self._actions = np.zeros((n, NOUTPUTS))
         self._vexp = vexp_usable()
-        self._wide = avx512_usable()
+        self._dense = dense_lanes()
         cdef World* w = &self.w
         w.task = TASKS[task]
         w.n = n
@@ -233,15 +234,16 @@ cdef class Simulator:
 
     @property
     def vector_dense(self):
-        """Whether the fused recurrent network runs two robots' sums at once (AVX-512).
+        """Whether the fused network's sums run on FMA lanes (4 robots per pass on AVX-512F,
+        2 on AVX2 + FMA; checked at construction), else scalar C99 ``fma`` calls.
 
         Bit-identical either way; can be set to False (and back) to compare.
         """
-        return bool(self._wide)
+        return bool(self._dense)
 
     @vector_dense.setter
     def vector_dense(self, value):
-        self._wide = avx512_usable() if value else 0
+        self._dense = dense_lanes() if value else 0
 
     @property
     def vector_sensing(self):
@@ -379,7 +381,7 @@ cdef class Simulator:
         net.act = dptr(act)
         net.netin = dptr(netin)
         net.vexp = self._vexp
-        net.wide = self._wide
+        net.dense = self._dense
         cdef World* w = &self.w
         cdef double* actions = dptr(self._actions)
         cdef double* fitp = dptr(fit)

@@ -11,12 +11,11 @@ of branches), so results are bit-identical whichever path a CPU takes
   ``xd_atan2_4`` / ``xd_asin_4``: the same on 4 lanes (AVX2, no FMA), for the camera.
 * ``fast_asin(s)`` for s in [0, 1]: an odd polynomial up to 0.5 (robots that do not overlap
   subtend at most asin(0.5)), else ``fast_atan2(s, sqrt(1 - s^2))``; error below 3e-13.
-* ``dense_block``: ``out[j] = sum_i src[i] * wt[i*npost + j]`` with restrict pointers so that
-  the loop over ``j`` vectorises; sums run in increasing ``i`` and skip exact zeros of
-  ``src`` (adding ``0 * w`` is a no-op for finite weights).  Blocks of up to 16 receivers
-  are padded to 16 columns and use a register-resident kernel compiled for AVX2 and for the
-  baseline ISA (``target_clones``).  ``dense_block2``: two robots' 16-column blocks at once
-  on AVX-512 (their independent sums fill the pipeline), else two ``dense_block`` calls.
+* ``dense_rows``: the network's sums for several robots in one call (row r: its own weight
+  table, or one shared table): per column, from ``acc = 0``, ``acc = fma(src[i], w[i][j], acc)``
+  for i = 0, 1, ..., then ``acc + bias[j]``; no source is skipped.  C99 ``fma`` in the scalar
+  path; for 16-column rows FMA lanes, 4 robots per pass on AVX-512F (8 accumulator chains),
+  2 on AVX2 + FMA (also 8).  The same operations on every path (``dense_lanes``: 8, 4, 0).
 * ``tanh_rows``: the network's tanh ``(1 - t)/(1 + t)``, ``t = exp(-2|x|)``, over rows of
   values without branches.  Where the CPU has AVX2 and FMA it runs on 4 lanes (8 with
   AVX-512F) with an exp that repeats glibc's ``exp`` operation by operation (the algorithm,
@@ -84,22 +83,6 @@ cdef extern from *:
         p = p * z + XD_AS_C7;
         p = p * z + XD_AS_C8;
         return s + s * z * p;
-    }
-    /* 16 accumulators held in registers; rows of wt padded to 16 columns.  Compiled for
-       AVX2 and for the baseline ISA, chosen at load time (same results: only the
-       independent columns are processed in parallel, every sum keeps its order). */
-    __attribute__((target_clones("avx2", "default")))
-    void xd_dense_block16(const double *restrict wt, const double *restrict src,
-                          int npre, double *restrict out) {
-        double acc[16];
-        for (int j = 0; j < 16; j++) acc[j] = 0.0;
-        for (int i = 0; i < npre; i++) {
-            const double a = src[i];
-            if (a == 0.0) continue;
-            const double *restrict row = wt + (long)i * 16;
-            for (int j = 0; j < 16; j++) acc[j] += a * row[j];
-        }
-        for (int j = 0; j < 16; j++) out[j] = acc[j];
     }
     /* tanh(z[j]) for j < n as (1 - t)/(1 + t), t = exp(-2|z|), with the sign of z: the values of
        network.pxd's fast_tanh, without branches.  |z| is capped at 19.5, where
@@ -393,17 +376,6 @@ cdef extern from *:
                 xd_tanh_block(z + (long)r * zs, out + (long)r * os, count);
         }
     }
-    static inline void xd_dense_block(const double *restrict wt, const double *restrict src,
-                                      int npre, int npost, double *restrict out) {
-        if (npost == 16) { xd_dense_block16(wt, src, npre, out); return; }
-        for (int j = 0; j < npost; j++) out[j] = 0.0;
-        for (int i = 0; i < npre; i++) {
-            const double a = src[i];
-            if (a == 0.0) continue;
-            const double *restrict row = wt + (long)i * npost;
-            for (int j = 0; j < npost; j++) out[j] += a * row[j];
-        }
-    }
     /* --- xd_fast_atan2 and xd_fast_asin on 4 lanes (AVX2, no FMA) -----------------------
        The same operations as the scalar kernels (IEEE mul/add/sub/div, each rounded
        alone; branches replaced by selecting between both results with the same
@@ -463,39 +435,6 @@ cdef extern from *:
         __builtin_cpu_init();
         return __builtin_cpu_supports("avx2") ? 1 : 0;
     }
-    /* Two robots' 16-column dense blocks at once on AVX-512 (2 x 8 lanes each): every
-       column's sum keeps its order and its operations (mul then add, exact zeros of the
-       source skipped), so out0/out1 are bit-identical to xd_dense_block16 on each robot;
-       the two robots' independent sums fill the pipeline. */
-    __attribute__((target("avx512f")))
-    static void xd_dense16x2_avx512(const double *restrict w0, const double *restrict w1,
-                                    const double *restrict s0, const double *restrict s1,
-                                    int npre, double *restrict o0, double *restrict o1,
-                                    const double *b0, const double *b1, int nb) {
-        __m512d a0 = _mm512_setzero_pd(), a1 = _mm512_setzero_pd();
-        __m512d b0v = _mm512_setzero_pd(), b1v = _mm512_setzero_pd();
-        const __m512d zero = _mm512_setzero_pd();
-        for (int i = 0; i < npre; i++) {
-            /* a source that is exactly 0 leaves the sums unchanged: masked adds instead of
-               branches (which the zero pattern of the sensors made unpredictable); the
-               lanes of a skipped source keep their value, as when the add is skipped */
-            const __m512d v = _mm512_set1_pd(s0[i]), u = _mm512_set1_pd(s1[i]);
-            const __mmask8 kx = _mm512_cmp_pd_mask(v, zero, _CMP_NEQ_UQ);
-            const __mmask8 ky = _mm512_cmp_pd_mask(u, zero, _CMP_NEQ_UQ);
-            const double *r = w0 + (long)i * 16, *q = w1 + (long)i * 16;
-            a0 = _mm512_mask_add_pd(a0, kx, a0, _mm512_mul_pd(v, _mm512_loadu_pd(r)));
-            a1 = _mm512_mask_add_pd(a1, kx, a1, _mm512_mul_pd(v, _mm512_loadu_pd(r + 8)));
-            b0v = _mm512_mask_add_pd(b0v, ky, b0v, _mm512_mul_pd(u, _mm512_loadu_pd(q)));
-            b1v = _mm512_mask_add_pd(b1v, ky, b1v, _mm512_mul_pd(u, _mm512_loadu_pd(q + 8)));
-        }
-        /* plus the biases of the first nb columns (sum, then + bias, as before) */
-        const __mmask8 m0 = nb >= 8 ? 0xff : (__mmask8)((1u << nb) - 1);
-        const __mmask8 m1 = nb >= 16 ? 0xff : nb <= 8 ? 0 : (__mmask8)((1u << (nb - 8)) - 1);
-        _mm512_storeu_pd(o0, _mm512_mask_add_pd(a0, m0, a0, _mm512_maskz_loadu_pd(m0, b0)));
-        _mm512_storeu_pd(o0 + 8, _mm512_mask_add_pd(a1, m1, a1, _mm512_maskz_loadu_pd(m1, b0 + 8)));
-        _mm512_storeu_pd(o1, _mm512_mask_add_pd(b0v, m0, b0v, _mm512_maskz_loadu_pd(m0, b1)));
-        _mm512_storeu_pd(o1 + 8, _mm512_mask_add_pd(b1v, m1, b1v, _mm512_maskz_loadu_pd(m1, b1 + 8)));
-    }
     static int xd_avx512_usable(void) {
         __builtin_cpu_init();
         return __builtin_cpu_supports("avx512f") ? 1 : 0;
@@ -504,24 +443,171 @@ cdef extern from *:
     #define XD_VTRIG 0
     static int xd_avx2_usable(void) { return 0; }
     static int xd_avx512_usable(void) { return 0; }
-    static void xd_dense16x2_avx512(const double *w0, const double *w1, const double *s0,
-                                    const double *s1, int npre, double *o0, double *o1,
-                                    const double *b0, const double *b1, int nb) {}
     #endif
-    /* dense blocks of two robots (weights w0/w1, sources s0/s1) plus their biases b0/b1 on
-       the first nb columns (o[j] = sum + b[j]); on AVX-512 when wide */
-    static inline void xd_dense_block2(const double *w0, const double *w1, const double *s0,
-                                       const double *s1, int npre, int npost, double *o0,
-                                       double *o1, const double *b0, const double *b1, int nb,
-                                       int wide) {
-        if (XD_VTRIG && npost == 16 && wide) {
-            xd_dense16x2_avx512(w0, w1, s0, s1, npre, o0, o1, b0, b1, nb);
+    /* --- the network's dense sums ---------------------------------------------------------
+       xd_dense_rows computes nrows independent rows (one per robot).  Row r reads the
+       weights wt + r*ws (ws = 0: every row shares one table), the sources src + r*ss and the
+       biases bias + r*bs, and writes out + r*os.  Column j < npost of a row is
+           acc = 0;  acc = fma(src[i], w[i*npost + j], acc) for i = 0, 1, ..., npre - 1;
+           out[j] = acc + bias[j] for j < nb, out[j] = acc for nb <= j < npost
+       (one rounding per term, in that order).  Every path performs exactly these IEEE
+       operations: C99 fma() (libm's correctly rounded fma on x86 without -mfma, fmadd on
+       aarch64), or FMA lanes for 16-column rows, 4 rows per pass on AVX-512F (2 zmm each,
+       tails of 1-3) or 2 rows per pass on AVX2 + FMA (4 ymm each, tail of 1), so every
+       path gives the same bits on every CPU.  Zero sources are not skipped: with finite
+       weights fma(0, w, acc) is acc (up to the sign of a zero acc, identical on all paths),
+       and a skip would cost more than the fma it saves. */
+    static inline void xd_dense_row(const double *restrict w, const double *restrict src,
+                                    int npre, int npost, double *restrict out,
+                                    const double *restrict bias, int nb) {
+        if (npost == 16) {          /* 16 accumulators (vectorised where fma has lanes) */
+            double acc[16];
+            for (int j = 0; j < 16; j++) acc[j] = 0.0;
+            for (int i = 0; i < npre; i++) {
+                const double a = src[i];
+                const double *restrict row = w + (long)i * 16;
+                for (int j = 0; j < 16; j++) acc[j] = fma(a, row[j], acc[j]);
+            }
+            for (int j = 0; j < nb; j++) out[j] = acc[j] + bias[j];
+            for (int j = nb; j < 16; j++) out[j] = acc[j];
             return;
         }
-        xd_dense_block(w0, s0, npre, npost, o0);
-        xd_dense_block(w1, s1, npre, npost, o1);
-        for (int j = 0; j < nb; j++) o0[j] = o0[j] + b0[j];
-        for (int j = 0; j < nb; j++) o1[j] = o1[j] + b1[j];
+        for (int j = 0; j < npost; j++) out[j] = 0.0;
+        for (int i = 0; i < npre; i++) {
+            const double a = src[i];
+            const double *restrict row = w + (long)i * npost;
+            for (int j = 0; j < npost; j++) out[j] = fma(a, row[j], out[j]);
+        }
+        for (int j = 0; j < nb; j++) out[j] = out[j] + bias[j];
+    }
+    #if defined(__GNUC__) && defined(__x86_64__)
+    #define XD_VDENSE 1
+    /* m (1..4, a constant once inlined) rows of 16 columns on AVX-512F: 2m independent FMA
+       chains; ws = 0 is a constant in the shared-table instances, so that the rows can
+       share the weight loads */
+    __attribute__((target("avx512f"), always_inline))
+    static inline void xd_dense16_avx512_m(const double *wt, long ws, const double *src,
+                                           int ss, int npre, double *out, int os,
+                                           const double *bias, int bs, int nb, const int m) {
+        __m512d lo[4], hi[4];
+        for (int k = 0; k < m; k++) lo[k] = hi[k] = _mm512_setzero_pd();
+        for (int i = 0; i < npre; i++) {
+            for (int k = 0; k < m; k++) {
+                const double *row = wt + k * ws + (long)i * 16;
+                const __m512d a = _mm512_set1_pd(src[(long)k * ss + i]);
+                lo[k] = _mm512_fmadd_pd(a, _mm512_loadu_pd(row), lo[k]);
+                hi[k] = _mm512_fmadd_pd(a, _mm512_loadu_pd(row + 8), hi[k]);
+            }
+        }
+        const __mmask8 m0 = nb >= 8 ? 0xff : nb <= 0 ? 0 : (__mmask8)((1u << nb) - 1);
+        const __mmask8 m1 = nb >= 16 ? 0xff : nb <= 8 ? 0 : (__mmask8)((1u << (nb - 8)) - 1);
+        for (int k = 0; k < m; k++) {
+            const double *b = bias + (long)k * bs;
+            double *o = out + (long)k * os;
+            _mm512_storeu_pd(o, _mm512_mask_add_pd(lo[k], m0, lo[k],
+                                                   _mm512_maskz_loadu_pd(m0, b)));
+            _mm512_storeu_pd(o + 8, _mm512_mask_add_pd(hi[k], m1, hi[k],
+                                                       _mm512_maskz_loadu_pd(m1, b + 8)));
+        }
+    }
+    #define XD_D512(WS, M) xd_dense16_avx512_m(wt + (long)r * ws, WS, src + (long)r * ss, ss, \
+        npre, out + (long)r * os, os, bias + (long)r * bs, bs, nb, M)
+    __attribute__((target("avx512f")))
+    static void xd_dense16_rows_avx512(const double *wt, long ws, const double *src, int ss,
+                                       int npre, double *out, int os, const double *bias,
+                                       int bs, int nb, int nrows) {
+        int r = 0;
+        if (ws == 0) {
+            for (; r + 4 <= nrows; r += 4) XD_D512(0, 4);
+            switch (nrows - r) {
+                case 3: XD_D512(0, 3); break;
+                case 2: XD_D512(0, 2); break;
+                case 1: XD_D512(0, 1); break;
+            }
+        } else {
+            for (; r + 4 <= nrows; r += 4) XD_D512(ws, 4);
+            switch (nrows - r) {
+                case 3: XD_D512(ws, 3); break;
+                case 2: XD_D512(ws, 2); break;
+                case 1: XD_D512(ws, 1); break;
+            }
+        }
+    }
+    #undef XD_D512
+    /* m (1 or 2) rows of 16 columns on AVX2 + FMA: 4m independent FMA chains */
+    __attribute__((target("avx2,fma"), always_inline))
+    static inline void xd_dense16_avx2_m(const double *wt, long ws, const double *src, int ss,
+                                         int npre, double *out, int os, const double *bias,
+                                         int bs, int nb, const int m) {
+        __m256d acc[2][4];
+        for (int k = 0; k < m; k++)
+            for (int q = 0; q < 4; q++) acc[k][q] = _mm256_setzero_pd();
+        for (int i = 0; i < npre; i++) {
+            for (int k = 0; k < m; k++) {
+                const double *row = wt + k * ws + (long)i * 16;
+                const __m256d a = _mm256_broadcast_sd(src + (long)k * ss + i);
+                for (int q = 0; q < 4; q++)
+                    acc[k][q] = _mm256_fmadd_pd(a, _mm256_loadu_pd(row + 4 * q), acc[k][q]);
+            }
+        }
+        const __m256i lane = _mm256_setr_epi64x(0, 1, 2, 3);
+        for (int q = 0; q < 4; q++) {
+            const __m256i mask = _mm256_cmpgt_epi64(_mm256_set1_epi64x(nb - 4 * q), lane);
+            for (int k = 0; k < m; k++) {
+                const __m256d b = _mm256_maskload_pd(bias + (long)k * bs + 4 * q, mask);
+                _mm256_storeu_pd(out + (long)k * os + 4 * q,
+                                 _mm256_blendv_pd(acc[k][q], _mm256_add_pd(acc[k][q], b),
+                                                  _mm256_castsi256_pd(mask)));
+            }
+        }
+    }
+    #define XD_D256(WS, M) xd_dense16_avx2_m(wt + (long)r * ws, WS, src + (long)r * ss, ss, \
+        npre, out + (long)r * os, os, bias + (long)r * bs, bs, nb, M)
+    __attribute__((target("avx2,fma")))
+    static void xd_dense16_rows_avx2(const double *wt, long ws, const double *src, int ss,
+                                     int npre, double *out, int os, const double *bias,
+                                     int bs, int nb, int nrows) {
+        int r = 0;
+        if (ws == 0) {
+            for (; r + 2 <= nrows; r += 2) XD_D256(0, 2);
+            if (r < nrows) XD_D256(0, 1);
+        } else {
+            for (; r + 2 <= nrows; r += 2) XD_D256(ws, 2);
+            if (r < nrows) XD_D256(ws, 1);
+        }
+    }
+    #undef XD_D256
+    /* the lanes this CPU gives the dense sums: 8 (AVX-512F), 4 (AVX2 + FMA) or 0 (scalar) */
+    static int xd_dense_lanes(void) {
+        __builtin_cpu_init();
+        if (__builtin_cpu_supports("avx512f")) return 8;
+        if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return 4;
+        return 0;
+    }
+    #else
+    #define XD_VDENSE 0
+    static int xd_dense_lanes(void) { return 0; }
+    static void xd_dense16_rows_avx512(const double *wt, long ws, const double *src, int ss,
+                                       int npre, double *out, int os, const double *bias,
+                                       int bs, int nb, int nrows) {}
+    static void xd_dense16_rows_avx2(const double *wt, long ws, const double *src, int ss,
+                                     int npre, double *out, int os, const double *bias,
+                                     int bs, int nb, int nrows) {}
+    #endif
+    /* the dense sums of nrows rows (see above); lanes: xd_dense_lanes() or 0 */
+    static inline void xd_dense_rows(const double *wt, long ws, const double *src, int ss,
+                                     int npre, int npost, double *out, int os,
+                                     const double *bias, int bs, int nb, int nrows,
+                                     int lanes) {
+        if (XD_VDENSE && npost == 16 && lanes == 8) {
+            xd_dense16_rows_avx512(wt, ws, src, ss, npre, out, os, bias, bs, nb, nrows);
+        } else if (XD_VDENSE && npost == 16 && lanes == 4) {
+            xd_dense16_rows_avx2(wt, ws, src, ss, npre, out, os, bias, bs, nb, nrows);
+        } else {
+            for (int r = 0; r < nrows; r++)
+                xd_dense_row(wt + (long)r * ws, src + (long)r * ss, npre, npost,
+                             out + (long)r * os, bias + (long)r * bs, nb);
+        }
     }
     """
     double fast_atan2 "xd_fast_atan2" (double y, double x) noexcept nogil
@@ -532,9 +618,8 @@ cdef extern from *:
     unsigned long long exp_tab_entry "xd_exp_tab_entry" (int k) noexcept nogil
     int avx2_usable "xd_avx2_usable" () noexcept nogil
     int avx512_usable "xd_avx512_usable" () noexcept nogil
-    void dense_block2 "xd_dense_block2" (const double* w0, const double* w1, const double* s0,
-                                         const double* s1, int npre, int npost, double* o0,
-                                         double* o1, const double* b0, const double* b1,
-                                         int nb, int wide) noexcept nogil
-    void dense_block "xd_dense_block" (const double* wt, const double* src, int npre, int npost,
-                                       double* out) noexcept nogil
+    void dense_rows "xd_dense_rows" (const double* wt, long ws, const double* src, int ss,
+                                     int npre, int npost, double* out, int os,
+                                     const double* bias, int bs, int nb, int nrows,
+                                     int lanes) noexcept nogil
+    int dense_lanes "xd_dense_lanes" () noexcept nogil

@@ -3,11 +3,13 @@
 
 Same mathematics and flat parameter layout as :mod:`evorobotpy3.net` (evonet's layout):
 ``[biases of hidden then output neurons, if bias] [blocks, each row-major W[post, pre]]``,
-repeated per robot when heterogeneous.  The weights are stored transposed (``wt[pre][post]``)
-so that the inner loop runs over post-synaptic neurons with independent accumulators: the
-compiler vectorises it without reordering any sum.  Each net input is
-``(sum_i w_i a_i) + bias`` in increasing ``i`` order.  Activations: 1 logistic as
-``0.5 + 0.5 tanh(x/2)``, 2 tanh as ``(1 - e^(-2|x|))/(1 + e^(-2|x|))`` with the sign of x
+repeated per robot when heterogeneous.  The weights are stored transposed (``wt[pre][post]``,
+rows padded to 16 columns up to 16 receivers), so that the columns are independent sums.
+Each step runs layer by layer for all robots at once (``fastmath.dense_rows``): each net input
+is a chain of fused multiply-adds over the sources in increasing order, starting from 0, then
+``+ bias``; the same bits on lanes (4 robots per pass on AVX-512F, 2 on AVX2 + FMA) and with
+scalar C99 ``fma``.  Activations: 1 logistic as ``0.5 + 0.5 tanh(x/2)``, 2 tanh as
+``(1 - e^(-2|x|))/(1 + e^(-2|x|))`` with the sign of x
 (within 2.3e-16 of ``np.tanh``; libm's ``tanh`` is about 3x slower; computed for all robots
 at once, on 4 or 8 lanes with a libm-identical exp where the CPU allows: ``fastmath.tanh_rows``),
 3 linear, 4 binary (``x >= 0.5``).  The sums differ from numpy's BLAS sums by rounding only.
@@ -16,7 +18,7 @@ Header-only.
 
 from libc.math cimport exp, fabs
 
-from xdisc.fastmath cimport dense_block, dense_block2, tanh_rows
+from xdisc.fastmath cimport dense_rows, tanh_rows
 
 cdef enum:
     NET_FEEDFORWARD = 0
@@ -35,9 +37,9 @@ cdef struct Net:
     double* bias                   # (nsets, nneurons - ni), zeros without biases
     double* wt                     # (nsets, set_weights) transposed blocks
     double* act                    # (nrobots, nneurons)
-    double* netin                  # scratch, nneurons
+    double* netin                  # scratch: the net inputs, nrobots rows
     int vexp                       # tanh lanes: 0, 4 or 8 (fastmath: xd_vexp_usable)
-    int wide                       # two robots' dense blocks at once on AVX-512
+    int dense                      # dense-sum lanes: 0, 4 or 8 (fastmath: xd_dense_lanes)
 
 
 cdef inline double fast_tanh(double x) noexcept nogil:
@@ -71,73 +73,63 @@ cdef inline void net_activate_block(const double* z, double* out, int count, int
             out[j] = net_activate(z[j], code)
 
 
+cdef inline void net_activate_rows(const double* z, int zs, double* out, int os, int count,
+                                   int nrows, int code, int vexp) noexcept nogil:
+    """Row r: out[r*os + j] = activation(z[r*zs + j]) for j < count; tanh of all rows at once."""
+    cdef int r
+    if code == 2:
+        tanh_rows(z, zs, out, os, count, nrows, vexp)
+    else:
+        for r in range(nrows):
+            net_activate_block(z + r * zs, out + r * os, count, code, vexp)
+
+
 cdef inline void net_step(Net* n, const double* obs, int obs_stride,
                           double* actions) noexcept nogil:
-    """One synchronous update of every robot: obs (nrobots x obs_stride) -> actions (x no)."""
+    """One synchronous update of every robot: obs (nrobots x obs_stride) -> actions (x no).
+
+    Layer by layer for all robots at once: the net inputs of every robot (z row r at
+    z + r * stride), then their activations; each robot's values are those of a robot alone.
+    """
     cdef int r, i, j, l, nrec, npre, first
     cdef double* act
-    cdef const double* wt
-    cdef const double* b
+    cdef const double* wt = n.wt
     cdef double* z = n.netin
-    cdef double* zr
-    if n.arch == NET_FULLY_RECURRENT:
-        # every robot's net inputs first (z row r at z + r * stride_rec), then the
-        # activations of all robots in one pass: the same operations, grouped
-        nrec = n.nneurons - n.ni
-        for r in range(n.nrobots):
-            act = n.act + r * n.nneurons
-            for i in range(n.ni):
-                act[i] = obs[r * obs_stride + i]
-        r = 0
-        while r + 1 < n.nrobots:            # two robots at a time, biases included
-            dense_block2(n.wt + (r if n.nsets > 1 else 0) * n.set_weights,
-                         n.wt + (r + 1 if n.nsets > 1 else 0) * n.set_weights,
-                         n.act + r * n.nneurons, n.act + (r + 1) * n.nneurons, n.nneurons,
-                         n.stride_rec, z + r * n.stride_rec, z + (r + 1) * n.stride_rec,
-                         n.bias + (r if n.nsets > 1 else 0) * n.set_bias,
-                         n.bias + (r + 1 if n.nsets > 1 else 0) * n.set_bias, nrec, n.wide)
-            r += 2
-        if r < n.nrobots:
-            zr = z + r * n.stride_rec
-            b = n.bias + (r if n.nsets > 1 else 0) * n.set_bias
-            dense_block(n.wt + (r if n.nsets > 1 else 0) * n.set_weights,
-                        n.act + r * n.nneurons, n.nneurons, n.stride_rec, zr)
-            for j in range(nrec):
-                zr[j] = zr[j] + b[j]
-        if n.afun == n.ofun and n.afun == 2:
-            tanh_rows(z, n.stride_rec, n.act + n.ni, n.nneurons, nrec, n.nrobots, n.vexp)
-        else:
-            for r in range(n.nrobots):
-                act = n.act + r * n.nneurons
-                zr = z + r * n.stride_rec
-                net_activate_block(zr, act + n.ni, n.nh, n.afun, n.vexp)
-                net_activate_block(zr + n.nh, act + n.ni + n.nh, nrec - n.nh, n.ofun, n.vexp)
-        for r in range(n.nrobots):
-            act = n.act + r * n.nneurons
-            for j in range(n.no):
-                actions[r * n.no + j] = act[n.nneurons - n.no + j]
-        return
+    cdef long ws = n.set_weights if n.nsets > 1 else 0     # per-robot table offsets
+    cdef int bs = n.set_bias if n.nsets > 1 else 0
     for r in range(n.nrobots):
         act = n.act + r * n.nneurons
-        wt = n.wt + (r if n.nsets > 1 else 0) * n.set_weights
-        b = n.bias + (r if n.nsets > 1 else 0) * n.set_bias
         for i in range(n.ni):
             act[i] = obs[r * obs_stride + i]
-        # feed-forward: layer by layer
+    if n.arch == NET_FULLY_RECURRENT:
+        nrec = n.nneurons - n.ni
+        dense_rows(wt, ws, n.act, n.nneurons, n.nneurons, n.stride_rec, z, n.stride_rec,
+                   n.bias, bs, nrec, n.nrobots, n.dense)
+        if n.afun == n.ofun:
+            net_activate_rows(z, n.stride_rec, n.act + n.ni, n.nneurons, nrec, n.nrobots,
+                              n.afun, n.vexp)
+        else:
+            net_activate_rows(z, n.stride_rec, n.act + n.ni, n.nneurons, n.nh, n.nrobots,
+                              n.afun, n.vexp)
+            net_activate_rows(z + n.nh, n.stride_rec, n.act + n.ni + n.nh, n.nneurons,
+                              nrec - n.nh, n.nrobots, n.ofun, n.vexp)
+    else:
         first = 0          # index of the first neuron of the source layer
         npre = n.ni
         for l in range(n.nlayers):
-            dense_block(wt, act + first, npre, n.stride_h, z)
+            dense_rows(wt, ws, n.act + first, n.nneurons, npre, n.stride_h, z, n.stride_h,
+                       n.bias + l * n.nh, bs, n.nh, n.nrobots, n.dense)
+            net_activate_rows(z, n.stride_h, n.act + n.ni + l * n.nh, n.nneurons, n.nh,
+                              n.nrobots, n.afun, n.vexp)
             wt = wt + npre * n.stride_h
-            for j in range(n.nh):
-                z[j] = z[j] + b[l * n.nh + j]
-            net_activate_block(z, act + n.ni + l * n.nh, n.nh, n.afun, n.vexp)
             first = n.ni + l * n.nh
             npre = n.nh
-        dense_block(wt, act + first, npre, n.stride_o, z)
-        for j in range(n.no):
-            z[j] = z[j] + b[n.nlayers * n.nh + j]
-        net_activate_block(z, act + n.nneurons - n.no, n.no, n.ofun, n.vexp)
+        dense_rows(wt, ws, n.act + first, n.nneurons, npre, n.stride_o, z, n.stride_o,
+                   n.bias + n.nlayers * n.nh, bs, n.no, n.nrobots, n.dense)
+        net_activate_rows(z, n.stride_o, n.act + n.nneurons - n.no, n.nneurons, n.no,
+                          n.nrobots, n.ofun, n.vexp)
+    for r in range(n.nrobots):
+        act = n.act + r * n.nneurons
         for j in range(n.no):
             actions[r * n.no + j] = act[n.nneurons - n.no + j]
 
