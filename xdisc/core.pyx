@@ -474,7 +474,18 @@ def transpose_params(sets, layout):
             wt_t[s, out:out + table.size] = table.ravel()
             off += npost * npre
             out += table.size
-    return np.ascontiguousarray(bias_t), np.ascontiguousarray(wt_t)
+    return np.ascontiguousarray(bias_t), aligned_copy(wt_t)
+
+
+def aligned_copy(a, int alignment=64):
+    """A C-contiguous copy of ``a`` starting on an ``alignment``-byte boundary (a cache line:
+    the 16-column weight rows are then loaded without crossing lines)."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    raw = np.empty(a.size + alignment // 8, dtype=np.float64)
+    skip = (-raw.ctypes.data % alignment) // 8
+    out = raw[skip:skip + a.size].reshape(a.shape)
+    out[...] = a
+    return out
 
 
 def tanh_blocks(t, bint lanes, int width=8):

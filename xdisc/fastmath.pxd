@@ -457,9 +457,17 @@ cdef extern from *:
        path gives the same bits on every CPU.  Zero sources are not skipped: with finite
        weights fma(0, w, acc) is acc (up to the sign of a zero acc, identical on all paths),
        and a skip would cost more than the fma it saves. */
-    static inline void xd_dense_row(const double *restrict w, const double *restrict src,
-                                    int npre, int npost, double *restrict out,
-                                    const double *restrict bias, int nb) {
+    #if defined(__GNUC__) && defined(__x86_64__)
+    /* compiled twice, chosen at load time: with FMA instructions (fma() inline and on
+       lanes, e.g. for rows wider than 16) and for the baseline ISA (libm's fma) */
+    #define XD_FMA_CLONES __attribute__((target_clones("fma", "default")))
+    #else
+    #define XD_FMA_CLONES
+    #endif
+    XD_FMA_CLONES
+    static void xd_dense_row(const double *restrict w, const double *restrict src,
+                             int npre, int npost, double *restrict out,
+                             const double *restrict bias, int nb) {
         if (npost == 16) {          /* 16 accumulators (vectorised where fma has lanes) */
             double acc[16];
             for (int j = 0; j < 16; j++) acc[j] = 0.0;
