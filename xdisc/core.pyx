@@ -259,10 +259,10 @@ cdef class Simulator:
     def vector_sensing(self):
         """Whether the world's kernels run on lanes (bit-identical either way).
 
-        The camera's trigonometry and the headings' sin/cos on 4 lanes (AVX2), the 8 IR
-        units' table lookups and the robots' overlap test on 8 lanes (AVX-512F); on where
-        this CPU has them (checked at
-        construction); can be set to False (and back) to compare with the scalar kernels.
+        The camera's trigonometry and the headings' sin/cos on 4 lanes (AVX2); the 8 IR
+        units' table lookups, the camera candidates' gathering and the robots' overlap test
+        on 8 lanes (AVX-512F); on where this CPU has them (checked at construction); can be
+        set to False (and back) to compare with the scalar kernels.
         """
         return bool(self.w.vec or self.w.ir.wide or self.w.wide)
 
