@@ -202,7 +202,10 @@ class RunLock:
     """An exclusive advisory lock on one run (``flock`` on ``.lockS<seed>``).
 
     The kernel drops it when the process ends, however it ends, so a stale lock never
-    blocks a restart; a second job on the same folder and seed gets a clear error."""
+    blocks a restart; a second job on the same folder and seed gets a clear error.  The
+    file is removed on release (while still locked), so finished runs leave none behind;
+    a job that locked a file just removed by its previous holder notices the removal and
+    locks the path anew."""
 
     def __init__(self, paths: RunPaths) -> None:
         self.path = paths.lock
@@ -210,17 +213,21 @@ class RunLock:
         self._fd: int | None = None
 
     def __enter__(self) -> RunLock:
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as err:
-            holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
-            os.close(fd)
-            if err.errno in (errno.EWOULDBLOCK, errno.EACCES):
-                raise RuntimeError(f"{self.path.parent}: seed {self.seed} is being run by "
-                                   f"another process (pid {holder}); wait for it or stop "
-                                   "it first") from None
-            raise
+        while True:
+            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as err:
+                holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+                os.close(fd)
+                if err.errno in (errno.EWOULDBLOCK, errno.EACCES):
+                    raise RuntimeError(f"{self.path.parent}: seed {self.seed} is being run by "
+                                       f"another process (pid {holder}); wait for it or stop "
+                                       "it first") from None
+                raise
+            if _same_file(fd, self.path):
+                break
+            os.close(fd)                # removed by the previous holder meanwhile: again
         os.ftruncate(fd, 0)
         os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
         self._fd = fd
@@ -228,8 +235,22 @@ class RunLock:
 
     def __exit__(self, *exc: object) -> None:
         if self._fd is not None:
-            os.close(self._fd)  # releases the lock; the file stays (harmless, tiny)
+            try:
+                self.path.unlink()
+            except OSError:
+                pass                    # the folder went away: nothing to tidy
+            os.close(self._fd)          # releases the lock
             self._fd = None
+
+
+def _same_file(fd: int, path: Path) -> bool:
+    """Whether the open file ``fd`` is still the file at ``path``."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        return False
+    own = os.fstat(fd)
+    return (st.st_dev, st.st_ino) == (own.st_dev, own.st_ino)
 
 
 def check_output_folder(folder: Path, need_bytes: int = 0) -> None:

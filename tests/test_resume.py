@@ -11,6 +11,7 @@ assertion message so a failure can be replayed with ``EVOROBOTPY3_KILL_SEED``.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import random
@@ -230,6 +231,40 @@ def test_a_run_is_written_by_one_job_at_a_time(tmp_path):
     assert "seed 1 is being run by another process" in proc.stderr
     assert proc.stderr.count("\n") == 1 and not (out / "statS1.npy").exists()
     assert _es_run("-f", str(ini), "-o", str(out), "-q").returncode == 0  # lock released
+    assert not (out / ".lockS1").exists()                       # and its file removed
+
+
+def test_a_lock_removed_by_its_previous_holder_is_taken_anew(tmp_path):
+    paths = runfiles.RunPaths(tmp_path, 1)
+    first = runfiles.RunLock(paths).__enter__()
+    stale = os.open(paths.lock, os.O_RDWR)      # a second job opened the file meanwhile
+    first.__exit__(None, None, None)            # the holder removes it and releases
+    assert not paths.lock.exists()
+    fcntl.flock(stale, fcntl.LOCK_EX | fcntl.LOCK_NB)   # the second job locks the orphan...
+    try:
+        with runfiles.RunLock(paths):           # ...which must not stop a third one,
+            assert paths.lock.exists()
+            with pytest.raises(RuntimeError, match="being run by another process"):
+                runfiles.RunLock(paths).__enter__()      # and the path is really locked
+    finally:
+        os.close(stale)
+
+
+def test_a_job_that_locked_a_removed_lock_file_locks_the_path_anew(tmp_path, monkeypatch):
+    paths = runfiles.RunPaths(tmp_path, 1)
+    real_flock, calls = fcntl.flock, []
+
+    def flock_after_removal(fd, op):             # the previous holder removes the file
+        if not calls:                            # between this job's open and its lock
+            paths.lock.unlink()
+        calls.append(fd)
+        return real_flock(fd, op)
+
+    monkeypatch.setattr(runfiles.fcntl, "flock", flock_after_removal)
+    with runfiles.RunLock(paths) as lock:
+        assert len(calls) == 2                   # the orphan was noticed, the path relocked
+        assert paths.lock.exists()
+        assert os.path.samestat(os.fstat(lock._fd), os.stat(paths.lock))
 
 
 def test_resume_without_checkpoint_starts_and_says_so(tmp_path):
