@@ -54,7 +54,9 @@ def _main(args: list[str], capsys) -> tuple[int, str, str]:
 
 
 def _snapshot(folder: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
+    """The run files of ``folder`` (not the run lock, which a run removes when it stops)."""
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())
+            if p.is_file() and not p.name.startswith(".lockS")}
 
 
 def _assert_one_line(code: int, err: str, words: list[str], where: str) -> None:

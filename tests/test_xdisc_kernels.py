@@ -9,11 +9,7 @@ against its definition, and whole episodes and sensing with the lanes on and off
 """
 
 import math
-import shutil
-import subprocess
-import sys
 from fractions import Fraction
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -171,66 +167,7 @@ def test_inline_fmax_fmin_follow_libm():
 
 
 # --- the dense sums ------------------------------------------------------------------------
-# core.pyx exposes no dense-sum entry point, so a small extension that calls fastmath.pxd's
-# dense_rows is compiled for these tests (with setup.py's flags)
-
-_DENSE_PYX = '''# cython: language_level=3, boundscheck=False, wraparound=False
-from xdisc.fastmath cimport dense_lanes, dense_rows
-
-cdef extern from *:
-    """
-    static int xdt_avx2_fma(void) {
-    #if defined(__GNUC__) && defined(__x86_64__)
-        __builtin_cpu_init();
-        return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-    #else
-        return 0;
-    #endif
-    }
-    """
-    int xdt_avx2_fma()
-
-def lanes():
-    return dense_lanes()
-
-def avx2_fma():
-    return xdt_avx2_fma()
-
-def rows(size_t wt, long ws, size_t src, int ss, int npre, int npost, size_t out, int os,
-         size_t bias, int bs, int nb, int nrows, int lanes):
-    """dense_rows on the buffers at these addresses (contiguous float64 arrays)"""
-    dense_rows(<const double*>wt, ws, <const double*>src, ss, npre, npost, <double*>out, os,
-               <const double*>bias, bs, nb, nrows, lanes)
-'''
-
-_DENSE_SETUP = '''import sys
-from Cython.Build import cythonize
-from setuptools import Extension, setup
-setup(ext_modules=cythonize([Extension("xdt_dense", ["xdt_dense.pyx"],
-                                       extra_compile_args=["-O3", "-ffp-contract=off"])],
-                            include_path=[sys.argv[1]], language_level=3, quiet=True),
-      script_args=["build_ext", "--inplace", "-q"])
-'''
-
-
-@pytest.fixture(scope="module")
-def dense(tmp_path_factory):
-    pytest.importorskip("Cython")
-    if not (shutil.which("cc") or shutil.which("gcc")):
-        pytest.skip("no C compiler to build the dense-sum test extension")
-    root = Path(__file__).resolve().parent.parent
-    d = tmp_path_factory.mktemp("xdt_dense")
-    (d / "xdt_dense.pyx").write_text(_DENSE_PYX, encoding="utf-8")
-    (d / "setup_xdt.py").write_text(_DENSE_SETUP, encoding="utf-8")
-    done = subprocess.run([sys.executable, "setup_xdt.py", str(root)], cwd=d,
-                          capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stdout + done.stderr
-    sys.path.insert(0, str(d))
-    try:
-        import xdt_dense
-    finally:
-        sys.path.remove(str(d))
-    return xdt_dense
+# (core.dense_sums runs fastmath.pxd's dense_rows on arrays)
 
 
 def _dense_case(rng, npre, npost, nrows, shared, os_extra=0):
@@ -256,13 +193,10 @@ def _dense_case(rng, npre, npost, nrows, shared, os_extra=0):
                 bias=bias, bs=0 if shared else bs, nb=nb, nrows=nrows)
 
 
-def _dense_run(mod, case, lanes):
-    out = np.full(case["nrows"] * case["os"], np.nan)
-    wt, src, bias = (np.ascontiguousarray(case[k], dtype=np.float64) for k in ("wt", "src", "bias"))
-    mod.rows(wt.ctypes.data, case["ws"], src.ctypes.data, case["ss"], case["npre"],
-             case["npost"], out.ctypes.data, case["os"], bias.ctypes.data, case["bs"],
-             case["nb"], case["nrows"], lanes)
-    return out
+def _dense_run(case, lanes):
+    return core.dense_sums(case["wt"], case["ws"], case["src"], case["ss"], case["npre"],
+                           case["npost"], case["os"], case["bias"], case["bs"], case["nb"],
+                           case["nrows"], lanes)
 
 
 def _fma(a, b, c):
@@ -285,12 +219,12 @@ def test_fma_reference_rounds_once():
 
 
 @pytest.mark.parametrize("npost", [16, 5, 20])
-def test_scalar_dense_sums_are_fma_chains_plus_bias(dense, npost):
+def test_scalar_dense_sums_are_fma_chains_plus_bias(npost):
     rng = np.random.default_rng(100 + npost)
     for npre in (1, 2, 7, 28, 33):
         for nrows, shared in ((1, True), (3, False), (2, True)):
             case = _dense_case(rng, npre, npost, nrows, shared, os_extra=npost % 3)
-            got = _dense_run(dense, case, 0)
+            got = _dense_run(case, 0)
             want = np.full_like(got, np.nan)
             for r in range(nrows):
                 w = case["wt"][r * case["ws"]:][:npre * npost].reshape(npre, npost)
@@ -304,9 +238,8 @@ def test_scalar_dense_sums_are_fma_chains_plus_bias(dense, npost):
             assert np.array_equal(_bits(got), _bits(want))
 
 
-def test_dense_lanes_equal_scalar_fma_bit_for_bit(dense):
-    widths = [w for w in (8, 4) if (w == 8 and dense.lanes() == 8)
-              or (w == 4 and dense.avx2_fma())]
+def test_dense_lanes_equal_scalar_fma_bit_for_bit():
+    widths = core.dense_lane_widths()
     if not widths:
         pytest.skip("no FMA lanes on this CPU")
     rng = np.random.default_rng(17)
@@ -314,13 +247,15 @@ def test_dense_lanes_equal_scalar_fma_bit_for_bit(dense):
         for nrows in range(1, 14):
             for shared in (True, False):
                 case = _dense_case(rng, npre, 16, nrows, shared, os_extra=int(rng.integers(0, 3)))
-                scalar = _dense_run(dense, case, 0)
+                scalar = _dense_run(case, 0)
                 for width in widths:
-                    assert np.array_equal(_bits(_dense_run(dense, case, width)), _bits(scalar)), (
+                    assert np.array_equal(_bits(_dense_run(case, width)), _bits(scalar)), (
                         npre, nrows, shared, width)
 
 
-def test_dense_lanes_match_the_cpu(dense):
-    assert dense.lanes() in (0, 4, 8)
+def test_dense_lanes_match_the_cpu():
+    assert set(core.dense_lane_widths()) <= {4, 8}
     sim = Simulator("aggregation", nrobots=4, maxsteps=5)
-    assert sim.vector_dense == bool(dense.lanes())
+    assert sim.vector_dense == bool(core.dense_lane_widths())
+    with pytest.raises(ValueError, match="too short"):
+        core.dense_sums(np.zeros(3), 0, np.zeros(2), 2, 2, 2, 2, np.zeros(2), 0, 2, 1, 0)

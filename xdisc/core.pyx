@@ -13,8 +13,8 @@ cimport numpy as cnp
 from libc.stdint cimport uint64_t
 
 from xdisc.fastmath cimport (
-    avx2_usable, avx512_usable, dense_lanes, exp_tab_entry, fast_asin, fast_atan2, tanh_rows,
-    vexp_usable,
+    avx2_fma_usable, avx2_usable, avx512_usable, dense_lanes, dense_rows, exp_tab_entry,
+    fast_asin, fast_atan2, tanh_rows, vexp_usable,
 )
 from xdisc.network cimport (
     NET_FEEDFORWARD, NET_FULLY_RECURRENT, Net, net_activate, net_reset, net_step,
@@ -573,6 +573,41 @@ def sin_cos(x, bint lanes):
     out_c = np.empty(xx.shape[0])
     sincos_n(<int>xx.shape[0], dptr(xx), dptr(out_s), dptr(out_c), avx2_usable() if lanes else 0)
     return out_s, out_c
+
+
+def dense_lane_widths():
+    """The lane widths of the network's dense sums this CPU runs (8: AVX-512F, 4: AVX2 +
+    FMA), for tests; empty when only the scalar path exists."""
+    widths = []
+    if dense_lanes() == 8:
+        widths.append(8)
+    if avx2_fma_usable():
+        widths.append(4)
+    return tuple(widths)
+
+
+def dense_sums(wt, long ws, src, int ss, int npre, int npost, int os, bias, int bs, int nb,
+               int nrows, int lanes):
+    """The network's dense sums (fastmath.pxd ``dense_rows``) on arrays, for tests.
+
+    Row r reads weights ``wt[r*ws:]`` (npre x npost), sources ``src[r*ss:]``, biases
+    ``bias[r*bs:]`` (the first ``nb`` columns) and fills ``out[r*os:][:npost]`` (the rest of
+    ``out`` stays NaN); ``lanes``: 8, 4 or 0 (scalar).  Returns ``out``.
+    """
+    cdef cnp.ndarray w = np.ascontiguousarray(wt, dtype=np.float64).ravel()
+    cdef cnp.ndarray sv = np.ascontiguousarray(src, dtype=np.float64).ravel()
+    cdef cnp.ndarray bv = np.ascontiguousarray(bias, dtype=np.float64).ravel()
+    if nrows < 1 or npre < 1 or npost < 1 or os < npost or ss < npre or nb > npost:
+        raise ValueError("inconsistent sizes")
+    if (w.shape[0] < (nrows - 1) * ws + npre * npost or sv.shape[0] < (nrows - 1) * ss + npre
+            or bv.shape[0] < (nrows - 1) * bs + nb):
+        raise ValueError("an array is too short for these sizes")
+    if lanes not in (0, 4, 8) or (lanes and lanes not in dense_lane_widths()):
+        raise ValueError(f"lanes {lanes} is not usable here")
+    out = np.full(nrows * os, np.nan)
+    dense_rows(dptr(w), ws, dptr(sv), ss, npre, npost, dptr(out), os, dptr(bv), bs, nb, nrows,
+               lanes)
+    return out
 
 
 def min_max(x, y):

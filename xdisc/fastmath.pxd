@@ -585,15 +585,19 @@ cdef extern from *:
         }
     }
     #undef XD_D256
+    static int xd_avx2_fma_usable(void) {
+        __builtin_cpu_init();
+        return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    }
     /* the lanes this CPU gives the dense sums: 8 (AVX-512F), 4 (AVX2 + FMA) or 0 (scalar) */
     static int xd_dense_lanes(void) {
         __builtin_cpu_init();
         if (__builtin_cpu_supports("avx512f")) return 8;
-        if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) return 4;
-        return 0;
+        return xd_avx2_fma_usable() ? 4 : 0;
     }
     #else
     #define XD_VDENSE 0
+    static int xd_avx2_fma_usable(void) { return 0; }
     static int xd_dense_lanes(void) { return 0; }
     static void xd_dense16_rows_avx512(const double *wt, long ws, const double *src, int ss,
                                        int npre, double *out, int os, const double *bias,
@@ -631,3 +635,4 @@ cdef extern from *:
                                      const double* bias, int bs, int nb, int nrows,
                                      int lanes) noexcept nogil
     int dense_lanes "xd_dense_lanes" () noexcept nogil
+    int avx2_fma_usable "xd_avx2_fma_usable" () noexcept nogil
