@@ -43,7 +43,7 @@ cdef extern from *:
            robots): beyond, sqrt(d2) >= 2 radius exactly */
         const int apex = d2 < 4.0 * radius * radius && sqrt(d2) < radius;
         return (lx * sin_half >= aly * cos_half) | (ahead & (across < radius))
-               | (!ahead & apex);
+               | ((!ahead) & apex);
     }
     /* The trigonometry of camera candidates k < n, as cam_robot uses it: s = min(R/d, 1),
        beta (from the known bearing, wrapped to [-pi, pi], when below 1e8, else atan2),

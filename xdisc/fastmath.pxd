@@ -116,6 +116,7 @@ cdef extern from *:
        if they all agree: another libm or a CPU without FMA keeps the scalar calls). */
     #if defined(__GNUC__) && defined(__x86_64__)
     #include <immintrin.h>
+    #include <stdlib.h>
     #include <string.h>
     #define XD_VEXP 1
     static const unsigned long long xd_exp_tab[256] = {
@@ -247,24 +248,6 @@ cdef extern from *:
             }
         }
     }
-    __attribute__((target("avx2,fma")))
-    static int xd_vexp_selftest(void) {
-        unsigned long long s = 0x9E3779B97F4A7C15ULL;
-        double a[4], r[4];
-        for (int i = 0; i < 1024; i++) {
-            for (int l = 0; l < 4; l++) {
-                s ^= s << 13; s ^= s >> 7; s ^= s << 17;
-                a[l] = (i & 1) ? -39.0 * (double)(s >> 11) * 0x1p-53       /* tanh's range */
-                               : ((double)(s >> 11) * 0x1p-53 - 0.5) * 1400.0;
-            }
-            _mm256_storeu_pd(r, xd_vexp4(_mm256_loadu_pd(a)));
-            for (int l = 0; l < 4; l++) {
-                const double e = exp(a[l]);
-                if (memcmp(&e, &r[l], sizeof(double)) != 0) return 0;
-            }
-        }
-        return 1;
-    }
     /* xd_vexp4 and xd_tanh_rows_avx2 on 8 lanes (AVX-512F): the same operations */
     __attribute__((target("avx512f")))
     static inline __m512d xd_vexp8(__m512d a) {
@@ -323,32 +306,51 @@ cdef extern from *:
             }
         }
     }
-    __attribute__((target("avx512f")))
-    static int xd_vexp8_selftest(void) {
+    /* The self-test: 4096 arguments, alternating blocks of 8 from tanh's range [-39, 0] and
+       from [-700, 700] (xorshift64 from a fixed seed); every lane must give libm's bits. */
+    #define XD_VEXP_NTEST 4096
+    static void xd_vexp_test_args(double *a) {
         unsigned long long s = 0x9E3779B97F4A7C15ULL;
-        double a[8], r[8];
-        for (int i = 0; i < 512; i++) {
-            for (int l = 0; l < 8; l++) {
-                s ^= s << 13; s ^= s >> 7; s ^= s << 17;
-                a[l] = (i & 1) ? -39.0 * (double)(s >> 11) * 0x1p-53
-                               : ((double)(s >> 11) * 0x1p-53 - 0.5) * 1400.0;
-            }
-            _mm512_storeu_pd(r, xd_vexp8(_mm512_loadu_pd(a)));
-            for (int l = 0; l < 8; l++) {
-                const double e = exp(a[l]);
-                if (memcmp(&e, &r[l], sizeof(double)) != 0) return 0;
-            }
+        for (int k = 0; k < XD_VEXP_NTEST; k++) {
+            s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+            a[k] = ((k >> 3) & 1) ? -39.0 * (double)(s >> 11) * 0x1p-53
+                                  : ((double)(s >> 11) * 0x1p-53 - 0.5) * 1400.0;
+        }
+    }
+    static int xd_vexp_matches_libm(const double *a, const double *r) {
+        for (int k = 0; k < XD_VEXP_NTEST; k++) {
+            const double e = exp(a[k]);
+            if (memcmp(&e, &r[k], sizeof(double)) != 0) return 0;
         }
         return 1;
+    }
+    __attribute__((target("avx2,fma")))
+    static void xd_vexp4_all(const double *a, double *r) {
+        for (int k = 0; k < XD_VEXP_NTEST; k += 4)
+            _mm256_storeu_pd(r + k, xd_vexp4(_mm256_loadu_pd(a + k)));
+    }
+    __attribute__((target("avx512f")))
+    static void xd_vexp8_all(const double *a, double *r) {
+        for (int k = 0; k < XD_VEXP_NTEST; k += 8)
+            _mm512_storeu_pd(r + k, xd_vexp8(_mm512_loadu_pd(a + k)));
     }
     /* 0: scalar libm calls; 4: 4 lanes (AVX2 + FMA); 8: 8 lanes (AVX-512F), each only if
        the lanes agree with libm's exp on the self-test */
     static int xd_vexp_usable(void) {
         __builtin_cpu_init();
         if (!__builtin_cpu_supports("avx2") || !__builtin_cpu_supports("fma")) return 0;
-        if (!xd_vexp_selftest()) return 0;
-        if (__builtin_cpu_supports("avx512f") && xd_vexp8_selftest()) return 8;
-        return 4;
+        double *a = (double *)malloc(2 * XD_VEXP_NTEST * sizeof(double));
+        if (!a) return 0;
+        double *r = a + XD_VEXP_NTEST;
+        xd_vexp_test_args(a);
+        xd_vexp4_all(a, r);
+        int lanes = xd_vexp_matches_libm(a, r) ? 4 : 0;
+        if (lanes && __builtin_cpu_supports("avx512f")) {
+            xd_vexp8_all(a, r);
+            if (xd_vexp_matches_libm(a, r)) lanes = 8;
+        }
+        free(a);
+        return lanes;
     }
     static unsigned long long xd_exp_tab_entry(int k) { return xd_exp_tab[k]; }
     #else
