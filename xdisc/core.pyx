@@ -40,6 +40,11 @@ cdef double* dptr(cnp.ndarray a):
     return <double*>cnp.PyArray_DATA(a)
 
 
+cdef cnp.ndarray flat64(a):
+    """``a`` as a C-contiguous 1-D float64 array (a view when it already is one)."""
+    return np.ascontiguousarray(a, dtype=np.float64).ravel()
+
+
 cdef class Simulator:
     """A MarXbot swarm in a walled square arena running ``task`` ("aggregation"/"foraging").
 
@@ -359,7 +364,7 @@ cdef class Simulator:
         cdef Net net
         layout = net_layout(self.ninputs, NOUTPUTS, architecture, nhiddens, nlayers, bias)
         nsets = self.nrobots if heterogeneous else 1
-        p = np.ascontiguousarray(params, dtype=np.float64).ravel()
+        p = flat64(params)
         per_set = layout["nparams"]
         if p.size != per_set * nsets:
             raise ValueError(f"the network needs {per_set * nsets} parameters, got {p.size}")
@@ -491,7 +496,7 @@ def aligned_copy(a, int alignment=64):
 def tanh_blocks(t, bint lanes, int width=8):
     """The network's tanh over an array: on lanes (``lanes``, if usable here; at most
     ``width`` = 4 or 8 of them) or scalar."""
-    cdef cnp.ndarray tt = np.ascontiguousarray(t, dtype=np.float64).ravel()
+    cdef cnp.ndarray tt = flat64(t)
     out = np.empty(tt.shape[0])
     cdef int use = vexp_usable() if lanes else 0
     if use > width:
@@ -517,9 +522,9 @@ def exp_table():
 
 def fast_math(y, x, t):
     """The C kernels on arrays, for tests: (fast_atan2(y, x), fast_asin(clip(x, 0, 1)), tanh(t))."""
-    cdef cnp.ndarray yy = np.ascontiguousarray(y, dtype=np.float64).ravel()
-    cdef cnp.ndarray xx = np.ascontiguousarray(x, dtype=np.float64).ravel()
-    cdef cnp.ndarray tt = np.ascontiguousarray(t, dtype=np.float64).ravel()
+    cdef cnp.ndarray yy = flat64(y)
+    cdef cnp.ndarray xx = flat64(x)
+    cdef cnp.ndarray tt = flat64(t)
     if yy.shape[0] != xx.shape[0]:
         raise ValueError("y and x must have the same size")
     out_atan = np.empty(yy.shape[0])
@@ -548,7 +553,7 @@ def camera_trig(lx, ly, d, bearing, fx, fy, bint lanes):
     Returns (s, beta, alpha, ux, uy, cpsi, split); ``split`` is NaN where it is not needed
     (the boundary point is not on the visible arc).  ``lanes``: 4 lanes if usable here.
     """
-    arrs = [np.ascontiguousarray(a, dtype=np.float64).ravel() for a in (lx, ly, d, bearing, fx, fy)]
+    arrs = [flat64(a) for a in (lx, ly, d, bearing, fx, fy)]
     cdef Py_ssize_t n = arrs[0].shape[0]
     if any(a.shape[0] != n for a in arrs):
         raise ValueError("the arrays must have the same size")
@@ -568,7 +573,7 @@ def sin_cos(x, bint lanes):
 
     ``lanes``: 4 lanes if usable here, else the scalar kernel.
     """
-    cdef cnp.ndarray xx = np.ascontiguousarray(x, dtype=np.float64).ravel()
+    cdef cnp.ndarray xx = flat64(x)
     out_s = np.empty(xx.shape[0])
     out_c = np.empty(xx.shape[0])
     sincos_n(<int>xx.shape[0], dptr(xx), dptr(out_s), dptr(out_c), avx2_usable() if lanes else 0)
@@ -594,9 +599,9 @@ def dense_sums(wt, long ws, src, int ss, int npre, int npost, int os, bias, int 
     ``bias[r*bs:]`` (the first ``nb`` columns) and fills ``out[r*os:][:npost]`` (the rest of
     ``out`` stays NaN); ``lanes``: 8, 4 or 0 (scalar).  Returns ``out``.
     """
-    cdef cnp.ndarray w = np.ascontiguousarray(wt, dtype=np.float64).ravel()
-    cdef cnp.ndarray sv = np.ascontiguousarray(src, dtype=np.float64).ravel()
-    cdef cnp.ndarray bv = np.ascontiguousarray(bias, dtype=np.float64).ravel()
+    cdef cnp.ndarray w = flat64(wt)
+    cdef cnp.ndarray sv = flat64(src)
+    cdef cnp.ndarray bv = flat64(bias)
     if nrows < 1 or npre < 1 or npost < 1 or os < npost or ss < npre or nb > npost:
         raise ValueError("inconsistent sizes")
     if (w.shape[0] < (nrows - 1) * ws + npre * npost or sv.shape[0] < (nrows - 1) * ss + npre
@@ -612,8 +617,8 @@ def dense_sums(wt, long ws, src, int ss, int npre, int npost, int os, bias, int 
 
 def min_max(x, y):
     """The camera's inline fmax and fmin (camera.pxd) on arrays, for tests: (fmax, fmin)."""
-    cdef cnp.ndarray xx = np.ascontiguousarray(x, dtype=np.float64).ravel()
-    cdef cnp.ndarray yy = np.ascontiguousarray(y, dtype=np.float64).ravel()
+    cdef cnp.ndarray xx = flat64(x)
+    cdef cnp.ndarray yy = flat64(y)
     if yy.shape[0] != xx.shape[0]:
         raise ValueError("x and y must have the same size")
     out_max = np.empty(xx.shape[0])

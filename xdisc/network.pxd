@@ -62,26 +62,17 @@ cdef inline double net_activate(double x, int code) noexcept nogil:
     return 1.0 if x >= 0.5 else -1.0
 
 
-cdef inline void net_activate_block(const double* z, double* out, int count, int code,
-                                    int vexp) noexcept nogil:
-    """out[j] = activation(z[j]) for j < count; tanh in blocks (on lanes when ``vexp``)."""
-    cdef int j
-    if code == 2:
-        tanh_rows(z, 0, out, 0, count, 1, vexp)
-    else:
-        for j in range(count):
-            out[j] = net_activate(z[j], code)
-
-
 cdef inline void net_activate_rows(const double* z, int zs, double* out, int os, int count,
                                    int nrows, int code, int vexp) noexcept nogil:
-    """Row r: out[r*os + j] = activation(z[r*zs + j]) for j < count; tanh of all rows at once."""
-    cdef int r
+    """Row r: out[r*os + j] = activation(z[r*zs + j]) for j < count; tanh of all rows at
+    once (on lanes when ``vexp``)."""
+    cdef int r, j
     if code == 2:
         tanh_rows(z, zs, out, os, count, nrows, vexp)
     else:
         for r in range(nrows):
-            net_activate_block(z + r * zs, out + r * os, count, code, vexp)
+            for j in range(count):
+                out[r * os + j] = net_activate(z[r * zs + j], code)
 
 
 cdef inline void net_step(Net* n, const double* obs, int obs_stride,

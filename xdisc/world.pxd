@@ -187,7 +187,7 @@ cdef struct World:
     double* nb_dy
     double* nb_ang                  # world bearing to the neighbour (IR range), else > 1e8
     int* nb_count
-    int vec                         # 4-lane camera kernels (cam_trig; AVX2)
+    int vec                         # 4 lanes (AVX2): camera trigonometry, headings' sin/cos
     int wide                        # 8 lanes (AVX-512F): overlap test, camera gathering
     int* cam_start                  # (n + 1,) robot i's camera candidates: cam_start[i]..[i+1]
     int* tmp_idx                    # (n,) one robot's camera candidates, unsorted
@@ -428,6 +428,8 @@ cdef inline void sense_all(World* w) noexcept nogil:
     cdef int* idx
     cdef double* dd
     cdef double* aa
+    cdef double* offx               # robot i's neighbours' offsets (nb_dx, nb_dy rows)
+    cdef double* offy
     cdef int nocc, nc, cs, total = 0
     for i in range(n):
         w.nb_count[i] = 0
@@ -470,6 +472,8 @@ cdef inline void sense_all(World* w) noexcept nogil:
         idx = w.nb_idx + i * n
         dd = w.nb_d2 + i * n
         aa = w.nb_ang + i * n
+        offx = w.nb_dx + i * n
+        offy = w.nb_dy + i * n
         c = w.nb_count[i]
         for k in range(c):
             if dd[k] < ir2:
@@ -485,14 +489,14 @@ cdef inline void sense_all(World* w) noexcept nogil:
         sh = w.sth[i]
         nc = 0
         if VOVERLAP and w.wide and c >= 4:       # (fewer: the loop is cheaper)
-            nc = cam_gather8(c, idx, dd, w.nb_dx + i * n, w.nb_dy + i * n, aa, w.th[i], ch, sh,
+            nc = cam_gather8(c, idx, dd, offx, offy, aa, w.th[i], ch, sh,
                              cam2, R, w.cos_half, w.sin_half, w.tmp_idx, w.tmp_d2, w.tmp_lx,
                              w.tmp_ly, w.tmp_bear)
         else:
             for k in range(c):
                 j = idx[k]
-                dx = w.nb_dx[i * n + k]
-                dy = w.nb_dy[i * n + k]
+                dx = offx[k]
+                dy = offy[k]
                 lx = dx * ch + dy * sh
                 ly = -dx * sh + dy * ch
                 w.tmp_idx[nc] = j
