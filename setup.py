@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 from Cython.Build import cythonize
-from setuptools import Extension, setup
+from setuptools import Extension, find_packages, setup
 
 HERE = Path(__file__).parent
 
@@ -31,8 +31,8 @@ setup(
     if (HERE / "README.md").exists() else "",
     long_description_content_type="text/markdown",
     python_requires=">=3.10",
-    packages=["evorobotpy3", "environments", "xdisc"],
-    package_data={"environments": ["*.ini"], "xdisc": ["*.pyx", "*.pxd", "*.h", "README.md"]},
+    packages=find_packages(include=["evorobotpy3", "evorobotpy3.*", "environments", "xdisc"]),
+    package_data={"environments": ["*.ini"], "xdisc": ["*.pyx", "*.pxd", "README.md"]},
     ext_modules=cythonize(extensions, language_level=3,
                           compiler_directives={"boundscheck": False, "wraparound": False,
                                                "cdivision": True, "initializedcheck": False}),

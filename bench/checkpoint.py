@@ -27,8 +27,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import environments  # noqa: E402  (registers the tasks)
 from evorobotpy3.config import load_experiment  # noqa: E402
-from evorobotpy3.evaluation import SerialEvaluator  # noqa: E402
-from evorobotpy3.evoalgo import SAVE_COST_SHARE, Run  # noqa: E402
+from evorobotpy3.runtime.evaluation import SerialEvaluator  # noqa: E402
+from evorobotpy3.runtime.evoalgo import SAVE_COST_SHARE, Run  # noqa: E402
 
 EXPERIMENTS = ("halfcheetah.ini", "hopper.ini", "aggregation.ini", "foraging.ini",
                "rosenbrock.ini")

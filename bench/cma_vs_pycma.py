@@ -4,7 +4,7 @@ Median over seeds 1..5 on the 20-d sphere (x0 = 1), the 10-d ellipsoid with cond
 1e6 (x0 = 1) and the 50-d Rosenbrock (x0 = 0), σ0 = 0.5, λ = 4 + ⌊3 ln d⌋.  pycma runs
 with ``CMA_active=False`` (our CMA-ES has no negative weights).  Both count the
 evaluations up to the end of the first generation whose best candidate has f < 1e-8.
-Target (issue 3): our median ≤ 1.1 × pycma's on each function.
+Target: our median ≤ 1.1 × pycma's on each function.
 
     python bench/cma_vs_pycma.py            # 3 functions × 5 seeds (a few minutes)
     python bench/cma_vs_pycma.py --quick    # sphere and ellipsoid, 3 seeds (seconds; CI)
@@ -19,8 +19,8 @@ import warnings
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from evorobotpy3.cmaes import CMAES
-from evorobotpy3.strategy import default_samplesize
+from evorobotpy3.strategies.cmaes import CMAES
+from evorobotpy3.strategies.strategy import default_samplesize
 
 TARGET = 1e-8
 

@@ -10,7 +10,7 @@ machine the CPU time of a single-threaded process is the robust figure (wall tim
 counts the time other jobs hold the core).  Each figure is the minimum over interleaved
 repetitions (one at d = 5000).
 
-Targets (issue 3): CMA-ES ≤ pycma at every d; xNES ≤ 25 ms and sNES ≤ 1 ms at d = 1656.
+Targets: CMA-ES ≤ pycma at every d; xNES ≤ 25 ms and sNES ≤ 1 ms at d = 1656.
 
     python bench/es_update.py            # d = 406, 953, 1656, 5000 (a few minutes)
     python bench/es_update.py --quick    # d = 406, 953 (seconds; CI)
@@ -27,10 +27,10 @@ import warnings
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from evorobotpy3.cmaes import CMAES
-from evorobotpy3.snes import SNES
-from evorobotpy3.strategy import default_samplesize
-from evorobotpy3.xnes import XNES
+from evorobotpy3.strategies.cmaes import CMAES
+from evorobotpy3.strategies.snes import SNES
+from evorobotpy3.strategies.strategy import default_samplesize
+from evorobotpy3.strategies.xnes import XNES
 
 
 def _clock() -> tuple[float, float]:

@@ -161,8 +161,9 @@ def bench_generation(quick: bool) -> dict[str, object]:
     import tempfile
 
     import environments
-    from evorobotpy3 import config, runner
+    from evorobotpy3 import config
     from evorobotpy3.registry import get_task_spec
+    from evorobotpy3.runtime import runner
 
     exp = config.load_experiment("halfcheetah.ini", [environments.READY_DIR])
     result: dict[str, object] = {}

@@ -52,10 +52,14 @@ import numpy as np  # noqa: E402
 import environments  # noqa: E402
 from evorobotpy3 import seeds  # noqa: E402
 from evorobotpy3.config import Experiment, load_experiment  # noqa: E402
-from evorobotpy3.evaluation import Evaluator, SerialEvaluator  # noqa: E402
-from evorobotpy3.registry import TaskSpec, register_task  # noqa: E402
-from evorobotpy3.task import EvalResult, Task  # noqa: E402
-from evorobotpy3.workers import ProcessEvaluator  # noqa: E402
+from evorobotpy3.registry import register_task  # noqa: E402
+from evorobotpy3.runtime.evaluation import Evaluator, SerialEvaluator  # noqa: E402
+from evorobotpy3.runtime.workers import ProcessEvaluator  # noqa: E402
+from evorobotpy3.task import (  # noqa: E402
+    EvalResult,
+    Task,
+    TaskSpec,  # noqa: E402
+)
 
 ZERO_D = 1656
 OVERHEAD_ROWS = (26, 52)
@@ -152,7 +156,7 @@ def overhead_ms(evaluator: Evaluator, rows: int, repeats: int, barrier: Any = No
 def mpi_child(args: argparse.Namespace) -> None:
     """Run under mpiexec: time the batches with the MPI evaluator (the serial evaluator
     under ``mpiexec -n 1``); rank 0 reports."""
-    from evorobotpy3.mpi import MPIEvaluator, world_comm
+    from evorobotpy3.runtime.mpi import MPIEvaluator, world_comm
 
     comm = world_comm()
     barrier = comm.Barrier if comm is not None else None

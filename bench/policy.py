@@ -4,7 +4,7 @@ Measures, in the same run, **CPU time of this process** (``time.process_time``; 
 repeats), so that other jobs sharing the cores inflate the figures less than wall time would:
 
 * µs per forward of the 26-50-6 MLP (HalfCheetah: bias, normc, linear outputs, normalisation,
-  clip, action noise) for one robot — ours (:class:`evorobotpy3.net.Network`) and a naive
+  clip, action noise) for one robot — ours (:class:`evorobotpy3.policy.net.Network`) and a naive
   numpy implementation that allocates its temporaries on every call (the baseline);
 * µs per forward of the 14-10-4 fully recurrent net (swarm aggregation) for 10 robots — ours
   and a naive per-call-allocating implementation;
@@ -31,7 +31,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from evorobotpy3.net import Network  # noqa: E402
+from evorobotpy3.policy.net import Network  # noqa: E402
 
 
 def per_call_us(fn, number: int, repeat: int) -> float:
@@ -95,7 +95,7 @@ def rollout_case(steps: int, repeat: int) -> dict[str, float]:
         import gymnasium
 
         import environments  # noqa: F401  (registers evorobotpy3/HalfCheetahBulletEnv-v0)
-        from evorobotpy3.policy import PolicyTask
+        from evorobotpy3.policy.policy import PolicyTask
     except ImportError as err:
         return {"rollout_skipped": str(err)}
     opts = dict(episodes=1, pepisodes=3, maxsteps=steps, nhiddens=50, bias=1, out_type=3,

@@ -7,7 +7,7 @@ second with 10, 30 and 100 robots.  Compared with (a) the reference C++ simulato
 measured on this machine (aggregation 78,000 / 86,000, foraging 24,000 / 46,000 env steps/s for
 N(0,1) / Xavier; target >= 3x: 250,000 and 100,000 with N(0,1)) and (b) a baseline measured in
 the same run: the same simulator stepped from Python through its step API with the numpy
-network of evorobotpy3.net (what a pure-Python controller loop costs).
+network of evorobotpy3.policy.net (what a pure-Python controller loop costs).
 
 The machine is shared, so every episode is timed several times and its minimum kept, in CPU
 time of this process (``time.process_time``; wall-clock figures are reported too).
@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import numpy as np  # noqa: E402
 
-from evorobotpy3.net import Network  # noqa: E402
+from evorobotpy3.policy.net import Network  # noqa: E402
 from xdisc import NINPUTS, Simulator  # noqa: E402
 
 REFERENCE = {("aggregation", "normal"): 78_000, ("aggregation", "xavier"): 86_000,

@@ -19,8 +19,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from evorobotpy3 import results, tables  # noqa: E402
-from evorobotpy3.results import ResultsError  # noqa: E402
+from evorobotpy3.analysis import results, tables  # noqa: E402
+from evorobotpy3.analysis.results import ResultsError  # noqa: E402
 
 
 def _arguments(argv: list[str] | None) -> argparse.Namespace:
@@ -57,12 +57,12 @@ def _write(path: Path, text: str) -> None:
     path.write_text(text, encoding="utf-8", newline="\n")
 
 
-def _figures(task_list: list[results.Task], analysis: tables.Analysis, out: Path,
+def _figures(task_list: list[results.TaskResults], analysis: tables.Analysis, out: Path,
              logy: str, points: int) -> list[Path]:
     import matplotlib
 
     matplotlib.use("Agg")
-    from evorobotpy3 import plots
+    from evorobotpy3.analysis import plots
 
     spearman = next(table for table in analysis.tables if table.key == "spearman")
     written: list[Path] = []

@@ -25,11 +25,11 @@ for _blas_threads in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREAD
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import environments  # noqa: E402  (registers the tasks)
-from evorobotpy3 import runner  # noqa: E402
 from evorobotpy3.config import load_experiment  # noqa: E402
-from evorobotpy3.evoalgo import Progress  # noqa: E402
-from evorobotpy3.mpi import process_is_root  # noqa: E402
 from evorobotpy3.options import ConfigError  # noqa: E402
+from evorobotpy3.runtime import runner  # noqa: E402
+from evorobotpy3.runtime.evoalgo import Progress  # noqa: E402
+from evorobotpy3.runtime.mpi import process_is_root  # noqa: E402
 
 PROG = "es.py"
 

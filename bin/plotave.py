@@ -20,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from evorobotpy3.results import ResultsError, read_fit_line  # noqa: E402
+from evorobotpy3.analysis.results import ResultsError, read_fit_line  # noqa: E402
 
 _FIT = re.compile(r"^S(-?\d+)\.fit$")
 
@@ -53,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
 
     if not args.show:
         matplotlib.use("Agg")
-    from evorobotpy3 import plots
+    from evorobotpy3.analysis import plots
 
     folder = Path(args.folder)
     try:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from evorobotpy3.results import ResultsError, load_stat  # noqa: E402
+from evorobotpy3.analysis.results import ResultsError, load_stat  # noqa: E402
 
 _STAT = re.compile(r"^statS(-?\d+)\.npy$")
 
@@ -40,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
 
     if not args.show:
         matplotlib.use("Agg")
-    from evorobotpy3 import plots
+    from evorobotpy3.analysis import plots
 
     path = Path(args.path)
     try:

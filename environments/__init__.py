@@ -52,12 +52,6 @@ def _preload_pybullet() -> None:
 
 def _register_all() -> None:
     _preload_pybullet()
-    try:
-        from evorobotpy3 import policy
-    except ImportError as err:  # pragma: no cover - policy is part of the framework
-        UNAVAILABLE["policy"] = str(err)
-    else:
-        policy.register()
     for name in _MODULES:
         try:  # register() may import a compiled module (xdisc) that cannot load here
             importlib.import_module(f"{__name__}.{name}").register()

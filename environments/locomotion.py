@@ -13,7 +13,7 @@ Four environments, registered by :func:`register` under the ``evorobotpy3`` name
   never terminates (only a non-finite observation ends it).
 
 All four share one physics world, identical to the roboschool-derived ``pybullet_envs`` code
-(see ``facts/locomotion.md``): gravity 9.8, one ``stepSimulation`` per step with
+(measured against pybullet-envs-gymnasium, ``tests/test_locomotion.py``): gravity 9.8, one ``stepSimulation`` per step with
 ``fixedTimeStep = 0.0165`` and 4 substeps, 5 solver iterations, contact ERP 0.9,
 ``plane_stadium.sdf`` + ``mjcf/half_cheetah.xml`` or ``mjcf/hopper.xml``, torques
 ``power * coefficient * clip(a, -1, 1)``, reset noise U(-0.1, 0.1) rad on the actuated joints

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from evorobotpy3.options import Option
-from evorobotpy3.registry import TaskSpec, register_task
-from evorobotpy3.task import EvalResult, Task
+from evorobotpy3.registry import register_task
+from evorobotpy3.task import EvalResult, Task, TaskSpec
 
 __all__ = ["RosenbrockTask", "register", "rosenbrock", "rosenbrock_rows"]
 

@@ -19,8 +19,11 @@ import numpy as np
 
 from evorobotpy3 import seeds
 from evorobotpy3.options import ConfigError, Option
-from evorobotpy3.registry import TaskSpec, register_task
-from evorobotpy3.task import EvalResult, Task
+from evorobotpy3.policy.net import Network
+from evorobotpy3.policy.policy import INVALID_FITNESS, POLICY_OPTIONS, validate_policy
+from evorobotpy3.registry import register_task
+from evorobotpy3.task import EvalResult, Task, TaskSpec
+from xdisc import NINPUTS, NOUTPUTS, Simulator
 
 __all__ = ["ENV_OPTIONS", "SwarmTask", "register"]
 
@@ -40,14 +43,6 @@ _C_ARCHITECTURES = (0, 2)
 _VIDEO_STRIDE = 5          # draw one frame every this many steps
 
 
-def _policy_options() -> tuple[Option, ...]:
-    try:
-        from evorobotpy3.policy import POLICY_OPTIONS
-    except ImportError:  # pragma: no cover - the policy module is part of the framework
-        return ()
-    return POLICY_OPTIONS
-
-
 class SwarmTask(Task):
     """A swarm task evaluated by the fused C simulator (see the module docstring)."""
 
@@ -55,9 +50,6 @@ class SwarmTask(Task):
 
     def __init__(self, name: str, env_opts: Mapping[str, Any],
                  policy_opts: Mapping[str, Any]) -> None:
-        from evorobotpy3.policy import validate_policy
-        from xdisc import NINPUTS, NOUTPUTS, Simulator
-
         if name not in NINPUTS:
             raise ConfigError(f"unknown swarm task '{name}'", section="EXP",
                               option="environment")
@@ -111,9 +103,7 @@ class SwarmTask(Task):
         if name == "aggregation" and opts["nrobots"] < 2:
             refuse("nrobots", "aggregation needs at least 2 robots")
 
-    def _numpy_net(self) -> Any:
-        from evorobotpy3.net import Network
-
+    def _numpy_net(self) -> Network:
         keys = ("nhiddens", "nlayers", "bias", "out_type", "architecture", "afunction",
                 "winit", "wrange", "nrobots", "heterogeneous")
         return Network(self.ninputs, 4, **{k: self.opts[k] for k in keys})
@@ -127,7 +117,7 @@ class SwarmTask(Task):
 
     # ----------------------------------------------------------------- Task interface
     def initial_genome(self, seed: int) -> np.ndarray:
-        """Network weights drawn with the ``winit`` rule of :mod:`evorobotpy3.net` (biases 0)."""
+        """Network weights drawn with the ``winit`` rule of the network (biases 0)."""
         return self.net.init_params(seed)
 
     def _run(self, genome: np.ndarray, seed: int, episodes: int) -> tuple[np.ndarray, int]:
@@ -139,17 +129,11 @@ class SwarmTask(Task):
         ep_seeds = [seeds.episode_seed(seed, e) for e in range(episodes)]
         return self.sim.evaluate(genome, ep_seeds, **self._c_kwargs())
 
-    def episode_fitness(self, genome: np.ndarray, seed: int, episodes: int) -> np.ndarray:
-        """Fitness of each of the ``episodes`` episodes of a job with seed ``seed``."""
-        return self._run(genome, seed, episodes)[0]
-
     def evaluate(self, genome: np.ndarray, seed: int, episodes: int,
                  collect: bool = False) -> EvalResult:
         """Run ``episodes`` seeded episodes in C; fitness = mean, steps = all env steps."""
         fit, steps = self._run(genome, seed, episodes)
         if not np.all(np.isfinite(fit)):
-            from evorobotpy3.policy import INVALID_FITNESS
-
             return EvalResult(INVALID_FITNESS, steps, invalid=int((~np.isfinite(fit)).sum()))
         return EvalResult(float(fit.mean()), int(steps))
 
@@ -204,5 +188,5 @@ def register() -> None:
     for name, doc in (("aggregation", "swarm aggregation of 10 MarXbots (paper Eq. 6-7)"),
                       ("foraging", "swarm foraging of 10 MarXbots (paper Eq. 8)")):
         register_task(TaskSpec(name, _build, env_options=ENV_OPTIONS,
-                               policy_options=_policy_options(), doc=doc))
+                               policy_options=POLICY_OPTIONS, doc=doc))
     register_gymnasium()

@@ -1,7 +1,37 @@
 """evorobotpy3: evolution strategies for evolutionary robotics.
 
-The framework knows no concrete task; tasks register themselves in
-:mod:`evorobotpy3.registry` (the ``environments`` package does so when imported).
+Module map, from the command line down to a strategy's ``tell`` (arrows point one way)::
+
+    bin/es.py ──► runtime/runner.py      describe, evolve (replications, grids), post-evaluate
+                  runtime/evoalgo.py     the generation loop, written once: ask → evaluate → tell
+                  runtime/evaluators.py  serial (evaluation.py), -w N (workers.py) or MPI (mpi.py)
+                  runtime/runfiles.py    atomic run files and checkpoints, loaded without pickles
+              ──► config.py              the .ini schema: [EXP] [ALGO] [POLICY] [ENV], loop options
+                  registry.py            algo = … / environment = … name tables
+                  optionsdoc.py          docs/options.md from the declarations
+              ──► strategies/            CMAES, SNES, XNES, OpenAIES, HillClimber: ask/tell math
+                  policy/                networks (net.py), normaliser, a network on a Gymnasium env
+              ──► options.py seeds.py task.py variants.py statrow.py
+                                         typed options, the seed scheme, the task contract,
+                                         the paper's variant labels, the stat-row columns
+    bin/compare.py ──► analysis/         reading finished runs, statistics, tables, figures
+
+The concrete tasks (Rosenbrock, locomotion, swarms) are in the ``environments`` package,
+which registers them when imported; the framework itself never imports it.
+
+The strategies are usable on their own (fitness is maximised)::
+
+    from evorobotpy3 import CMAES
+    es = CMAES(x0, {"symmetric": 1})
+    X = es.ask(rng); es.tell(fitness_of_each_row)
+
+See ``docs/api.md``.
 """
 
+from .options import ConfigError
+from .strategies import CMAES, SNES, XNES, HillClimber, OpenAIES, Strategy
+
 __version__ = "0.1.0"
+
+__all__ = ["CMAES", "SNES", "XNES", "ConfigError", "HillClimber", "OpenAIES", "Strategy",
+           "__version__"]

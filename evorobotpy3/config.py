@@ -3,8 +3,8 @@
 Sections:
 
 * ``[EXP]``    – ``environment`` (required) and ``algo`` (declared here);
-* ``[ALGO]``   – the generation loop's options (``maxmsteps``, ``saveeach``, declared in
-  :mod:`evorobotpy3.evoalgo`) plus the chosen strategy's own options;
+* ``[ALGO]``   – the generation loop's options (:data:`LOOP_OPTIONS`: ``maxmsteps``,
+  ``statinterval``, ``saveeach``) plus the chosen strategy's own options;
 * ``[POLICY]`` – the network/rollout options the chosen task accepts;
 * ``[ENV]``    – the options the chosen task declares.
 
@@ -25,11 +25,11 @@ from pathlib import Path
 from typing import Any
 
 from .options import ConfigError, Option, suggest
-from .registry import TaskSpec, get_strategy, get_task_spec
-from .strategy import Strategy
-from .task import Task
+from .registry import get_strategy, get_task_spec
+from .strategies.strategy import Strategy
+from .task import Task, TaskSpec
 
-__all__ = ["EXP_OPTIONS", "RUN_LENGTH_OPTIONS", "SECTIONS", "Experiment",
+__all__ = ["EXP_OPTIONS", "LOOP_OPTIONS", "RUN_LENGTH_OPTIONS", "SECTIONS", "Experiment",
            "find_experiment_file", "load_experiment"]
 
 SECTIONS = ("EXP", "ALGO", "POLICY", "ENV")
@@ -44,6 +44,21 @@ EXP_OPTIONS: tuple[Option, ...] = (
     Option("algo", str, "OpenAI-ES", "optimiser: CMA-ES, sNES, xNES, OpenAI-ES, hillclimber",
            allowed="a registered algorithm name"),
 )
+
+#: [ALGO] options of the generation loop, valid with every algorithm.
+LOOP_OPTIONS: tuple[Option, ...] = (
+    Option("maxmsteps", float, 1.0, "budget in millions of environment steps (every episode, "
+           "post-evaluation included; one Rosenbrock evaluation is one step)",
+           low=0.0, low_open=True),
+    Option("statinterval", int, 1, "record a row of statS every N generations (the last "
+           "generation is always recorded); > 1 keeps long cheap runs' files small", low=1),
+    Option("saveeach", float, 5.0, "longest wall-clock time, in minutes, between two saves of "
+           "the run files and the checkpoint (0 = after every generation); they are also saved "
+           "after the first generation, at the end, and after any generation when a save costs "
+           "under 1 % of the time since the last one (so long generations are all saved)",
+           low=0.0),
+)
+_LOOP_NAMES = frozenset(o.name for o in LOOP_OPTIONS)
 
 
 @dataclass
@@ -68,10 +83,15 @@ class Experiment:
         except ConfigError as err:
             raise err.located(file=self.path) from None
 
+    @property
+    def strategy_opts(self) -> dict[str, Any]:
+        """The [ALGO] values of the strategy itself (the loop's options left out)."""
+        return {k: v for k, v in self.algo_opts.items() if k not in _LOOP_NAMES}
+
     def build_strategy(self, x0: Any) -> Strategy:
         """Construct the strategy around the initial genome ``x0``."""
         try:
-            return self.strategy_cls(x0, dict(self.algo_opts))
+            return self.strategy_cls(x0, self.strategy_opts)
         except ConfigError as err:
             raise err.located(file=self.path, section="ALGO") from None
 
@@ -141,8 +161,6 @@ def find_experiment_file(name: str, search_dirs: Sequence[Path] = ()) -> Path:
 
 
 def _algo_schema(strategy_cls: type[Strategy]) -> dict[str, Option]:
-    from .evoalgo import LOOP_OPTIONS
-
     schema = {o.name: o for o in LOOP_OPTIONS}
     for opt in strategy_cls.options:
         schema[opt.name] = opt

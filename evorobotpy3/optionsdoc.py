@@ -9,9 +9,9 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 from . import registry
-from .config import EXP_OPTIONS
-from .evoalgo import LOOP_OPTIONS
+from .config import EXP_OPTIONS, LOOP_OPTIONS
 from .options import Option
+from .policy.policy import POLICY_OPTIONS
 
 __all__ = ["render_options_reference"]
 
@@ -32,7 +32,6 @@ def render_options_reference(tasks: Iterable[str] | None = None) -> str:
     ``tasks`` are the task names whose [ENV] options are listed (default: all registered).
     """
     task_list = sorted(registry.task_names() if tasks is None else tasks)
-    registry.get_strategy("OpenAI-ES")  # make sure the built-in strategies are registered
     out = ["# Options of the experiment files", "",
            "Generated from the option declarations by `python bin/options_doc.py > "
            "docs/options.md`; do not edit by hand.", "",
@@ -47,18 +46,9 @@ def render_options_reference(tasks: Iterable[str] | None = None) -> str:
         cls = registry.get_strategy(name)
         out += [f"### algo = {name}", ""]
         out += _table(cls.options) if cls.options else ["(no options)", ""]
-    policy_sets = {spec.policy_options for spec in map(registry.get_task_spec, task_list)
-                   if spec.policy_options}
-    try:
-        from .policy import POLICY_OPTIONS
-    except ImportError:
-        POLICY_OPTIONS = ()
-    if POLICY_OPTIONS:
-        policy_sets.add(tuple(POLICY_OPTIONS))
     out += ["## [POLICY]", "", "Network and rollout options of tasks that evolve a controller "
             "(every Gymnasium id, the locomotion and swarm tasks; not Rosenbrock):", ""]
-    for options in sorted(policy_sets, key=len, reverse=True)[:1]:
-        out += _table(options)
+    out += _table(POLICY_OPTIONS)
     out += ["## [ENV]", "", "Options each task declares:", ""]
     for name in task_list:
         spec = registry.get_task_spec(name)

@@ -1,50 +1,34 @@
-"""Name → implementation tables for strategies and tasks.
+"""Name → implementation tables: ``algo = …`` and ``environment = …``.
 
-The framework never imports ``environments``: that package registers its tasks here when
-it is imported (the command-line tools import it), and a *resolver* may map any other
-name to a task (the policy module resolves every Gymnasium id).  Strategies register
-themselves when :mod:`evorobotpy3.algorithms` is imported.
+Built in: the strategies of :data:`evorobotpy3.strategies.BUILTIN_STRATEGIES`, and every
+Gymnasium id through the policy module's resolver.  The concrete tasks (Rosenbrock,
+locomotion, swarms) live in the ``environments`` package, which the framework never imports:
+importing ``environments`` registers them here with :func:`register_task`.  A user's own
+strategy or task joins with :func:`register_strategy` / :func:`register_task`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Callable
 
-from .options import ConfigError, Option, suggest
-from .strategy import Strategy
-from .task import Task
+from .options import ConfigError, suggest
+from .policy.policy import gymnasium_task_spec
+from .strategies import BUILTIN_STRATEGIES
+from .strategies.strategy import Strategy
+from .task import TaskSpec
 
-__all__ = ["TaskSpec", "get_strategy", "get_task_spec", "register_resolver", "register_strategy",
+__all__ = ["get_strategy", "get_task_spec", "register_resolver", "register_strategy",
            "register_task", "strategy_names", "task_names"]
 
-TaskFactory = Callable[[str, Mapping[str, Any], Mapping[str, Any]], Task]
-
-
-@dataclass(frozen=True)
-class TaskSpec:
-    """How to build a task: ``factory(name, env_opts, policy_opts)`` and its option schemas.
-
-    ``free_env_options`` lets ``[ENV]`` hold any key (values passed as stripped strings),
-    for wrappers of foreign environments whose constructor arguments are not declared.
-    """
-
-    name: str
-    factory: TaskFactory
-    env_options: tuple[Option, ...] = ()
-    policy_options: tuple[Option, ...] = ()
-    doc: str = ""
-    free_env_options: bool = False
-
-
-_STRATEGIES: dict[str, type[Strategy]] = {}
+_STRATEGIES: dict[str, type[Strategy]] = {cls.name: cls for cls in BUILTIN_STRATEGIES}
 _TASKS: dict[str, TaskSpec] = {}
-_RESOLVERS: list[Callable[[str], TaskSpec | None]] = []
+_RESOLVERS: list[Callable[[str], TaskSpec | None]] = [gymnasium_task_spec]
 
 
 def register_strategy(cls: type[Strategy]) -> type[Strategy]:
-    """Class decorator: make ``cls`` available as ``algo = cls.name``."""
+    """Make ``cls`` available as ``algo = cls.name`` (usable as a class decorator)."""
+    if not (isinstance(cls, type) and issubclass(cls, Strategy)) or not cls.name:
+        raise TypeError("register_strategy needs a Strategy subclass with a name")
     _STRATEGIES[cls.name] = cls
     return cls
 
@@ -55,9 +39,7 @@ def strategy_names() -> list[str]:
 
 
 def get_strategy(name: str) -> type[Strategy]:
-    """The strategy class for ``algo = name``; raises ConfigError for unknown names."""
-    from . import algorithms  # noqa: F401  (registers the built-in strategies)
-
+    """The strategy class for ``algo = name`` (case-insensitive); ConfigError if unknown."""
     if name in _STRATEGIES:
         return _STRATEGIES[name]
     lowered = {k.lower(): k for k in _STRATEGIES}
@@ -74,7 +56,7 @@ def register_task(spec: TaskSpec) -> TaskSpec:
 
 
 def register_resolver(resolver: Callable[[str], TaskSpec | None]) -> None:
-    """Add a function that maps other names (e.g. any Gymnasium id) to a TaskSpec."""
+    """Add a function that maps other names to a TaskSpec (or None); tried in order."""
     if resolver not in _RESOLVERS:
         _RESOLVERS.append(resolver)
 

@@ -12,8 +12,8 @@ fixed order, so results never depend on who evaluated what.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -21,7 +21,7 @@ import numpy as np
 
 from .options import Option
 
-__all__ = ["EvalResult", "Task"]
+__all__ = ["EvalResult", "Task", "TaskFactory", "TaskSpec"]
 
 
 @dataclass
@@ -32,15 +32,13 @@ class EvalResult:
     environment steps used (all episodes); ``norm_stats`` the observation statistics
     collected when the job was run with ``collect=True`` (``None`` otherwise): a vector
     ``[sum(ninputs), sumsq(ninputs), count]``; ``invalid`` counts episodes ended by a
-    non-finite observation or reward; ``extras`` holds task-specific numbers (e.g. the
-    Rosenbrock value) that the run files report.
+    non-finite observation or reward.
     """
 
     fitness: float
     steps: int
     norm_stats: np.ndarray | None = None
     invalid: int = 0
-    extras: dict[str, float] = field(default_factory=dict)
 
 
 class Task(ABC):
@@ -136,3 +134,25 @@ class Task(ABC):
 
     def __exit__(self, *exc: Any) -> None:
         self.close()
+
+
+#: ``factory(name, env_opts, policy_opts)`` → a task.
+TaskFactory = Callable[[str, Mapping[str, Any], Mapping[str, Any]], Task]
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """How to build a task: ``factory(name, env_opts, policy_opts)`` and its option schemas.
+
+    ``free_env_options`` lets ``[ENV]`` hold any key (values passed as stripped strings),
+    for wrappers of foreign environments whose constructor arguments are not declared.
+    The factory must be picklable (a module-level function or a partial of one): worker
+    processes rebuild the task from it.
+    """
+
+    name: str
+    factory: TaskFactory
+    env_options: tuple[Option, ...] = ()
+    policy_options: tuple[Option, ...] = ()
+    doc: str = ""
+    free_env_options: bool = False

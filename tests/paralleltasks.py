@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 
 from evorobotpy3.options import Option
-from evorobotpy3.registry import TaskSpec, register_task
-from evorobotpy3.task import EvalResult, Task
+from evorobotpy3.registry import get_strategy, register_task, strategy_names
+from evorobotpy3.task import EvalResult, Task, TaskSpec
 
 NAME = "parallel-test-noisy"
 NOBS = 3
@@ -139,9 +139,6 @@ RUN_FILES = ("statS{seed}.npy", "bestS{seed}.npy", "bestgS{seed}.npy", "S{seed}.
 def algorithm_variants() -> list[tuple[str, dict[str, Any]]]:
     """(label, [ALGO] values) for every registered algorithm and each of its variants
     (symmetric sampling and weight decay on/off where the algorithm has them)."""
-    from evorobotpy3 import algorithms  # noqa: F401  (registers the strategies)
-    from evorobotpy3.registry import get_strategy, strategy_names
-
     out = []
     for name in strategy_names():
         names = {o.name for o in get_strategy(name).options}

@@ -1,4 +1,4 @@
-"""Bad inputs (issue 9): every case of the corpus in ``tests/corpus/`` (malformed .ini files,
+"""Bad inputs: every case of the corpus in ``tests/corpus/`` (malformed .ini files,
 genome files, checkpoints) and bad output folders give one line on stderr naming what is
 wrong and where, exit code 2, no traceback, and leave every file already on disk as it was.
 Non-finite fitness is ranked worst, counted, and kept out of the strategy state.
@@ -18,13 +18,13 @@ import numpy as np
 import pytest
 from conftest import BIN, ROOT, run_script
 
-from evorobotpy3 import runfiles
 from evorobotpy3.config import load_experiment
-from evorobotpy3.evaluation import SerialEvaluator
-from evorobotpy3.evoalgo import Run
 from evorobotpy3.options import Option
-from evorobotpy3.registry import TaskSpec, register_task
-from evorobotpy3.task import EvalResult, Task
+from evorobotpy3.registry import register_task
+from evorobotpy3.runtime import runfiles
+from evorobotpy3.runtime.evaluation import SerialEvaluator
+from evorobotpy3.runtime.evoalgo import Run
+from evorobotpy3.task import EvalResult, Task, TaskSpec
 
 CORPUS = ROOT / "tests" / "corpus"
 BASE = CORPUS / "base.ini"

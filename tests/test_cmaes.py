@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-from evorobotpy3.cmaes import CMAES
-from evorobotpy3.ranking import rank_order
+from evorobotpy3.strategies.cmaes import CMAES
+from evorobotpy3.strategies.ranking import rank_order
 
 
 @pytest.fixture(autouse=True)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evorobotpy3 import plots, results, stats, tables
+from evorobotpy3.analysis import plots, results, stats, tables
 
 ROOT = Path(__file__).resolve().parent.parent
 COMPARE = ROOT / "bin" / "compare.py"

@@ -143,7 +143,7 @@ def test_options_reference_is_in_sync():
 def test_written_experiment_ini_reloads_to_the_same_settings(algo, write_ini, tmp_path):
     """A result folder's experiment.ini (every resolved value, mixed-case names such as
     xNES's eta_B included) loads back to the same experiment."""
-    from evorobotpy3.runner import write_experiment_ini
+    from evorobotpy3.runtime.runner import write_experiment_ini
 
     exp = load_experiment(str(write_ini(f"[EXP]\nenvironment = rosenbrock\nalgo = {algo}\n")))
     written = write_experiment_ini(exp, tmp_path / "out")

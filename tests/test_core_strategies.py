@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from environments.rosenbrock import rosenbrock
-from evorobotpy3.hillclimber import HillClimber
-from evorobotpy3.openaies import OpenAIES, centered_ranks
 from evorobotpy3.registry import get_strategy
 from evorobotpy3.seeds import sampling_rng
+from evorobotpy3.strategies.hillclimber import HillClimber
+from evorobotpy3.strategies.openaies import OpenAIES, centered_ranks
 
 
 def _opts(cls, **over):

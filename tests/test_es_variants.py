@@ -14,13 +14,13 @@ import numpy as np
 import pytest
 from threadpoolctl import threadpool_limits
 
-from evorobotpy3.cmaes import CMAES
 from evorobotpy3.options import ConfigError
-from evorobotpy3.ranking import fold_pairs, nes_table, rank_values
 from evorobotpy3.registry import get_strategy
-from evorobotpy3.sampling import WEIGHT_DECAY
-from evorobotpy3.snes import SNES
-from evorobotpy3.xnes import XNES
+from evorobotpy3.strategies.cmaes import CMAES
+from evorobotpy3.strategies.ranking import fold_pairs, nes_table, rank_values
+from evorobotpy3.strategies.sampling import WEIGHT_DECAY
+from evorobotpy3.strategies.snes import SNES
+from evorobotpy3.strategies.xnes import XNES
 
 
 @pytest.fixture(autouse=True)

@@ -9,7 +9,7 @@ from conftest import run_script
 
 from evorobotpy3.config import load_experiment
 from evorobotpy3.options import ConfigError
-from evorobotpy3.runner import PAPER_VARIANTS, parse_variants
+from evorobotpy3.runtime.runner import PAPER_VARIANTS, parse_variants
 
 GRID = """
 [EXP]

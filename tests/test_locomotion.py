@@ -208,7 +208,7 @@ def test_halfcheetah_v5_zero_action_episode_ends_after_the_documented_length():
         steps += 1
         assert info["joints_at_limit"] >= 1  # ffoot's range excludes 0
     env.close()
-    assert 15 <= steps <= 30  # facts/locomotion.md: about 19-22 steps
+    assert 15 <= steps <= 30  # a falling robot ends its episode after about 19-22 steps
 
 
 @pytest.mark.parametrize("env_id", list(loco.ENV_IDS))
@@ -293,7 +293,8 @@ def test_invalid_actions_are_rejected():
 def test_a_short_quickstart_run_improves_the_fitness(tmp_path):
     """quickstart.ini on 12,000 steps (of its 100,000): the fitness line rises."""
     import environments
-    from evorobotpy3 import config, runner
+    from evorobotpy3 import config
+    from evorobotpy3.runtime import runner
 
     exp = config.load_experiment("quickstart.ini", [environments.READY_DIR])
     assert exp.environment == "HopperBulletEnv-v5"

@@ -1,4 +1,4 @@
-"""The generation loop, the seed scheme and the run files (DESIGN §3, §6)."""
+"""The generation loop, the seed scheme and the run files."""
 
 from __future__ import annotations
 
@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 from conftest import run_script
 
-from evorobotpy3 import runfiles, seeds
+from evorobotpy3 import seeds
 from evorobotpy3.config import load_experiment
-from evorobotpy3.evaluation import SerialEvaluator
-from evorobotpy3.evoalgo import Run
+from evorobotpy3.runtime import runfiles
+from evorobotpy3.runtime.evaluation import SerialEvaluator
+from evorobotpy3.runtime.evoalgo import Run
 from evorobotpy3.task import EvalResult, Task
 
 OPENAI = """

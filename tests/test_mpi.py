@@ -29,9 +29,10 @@ sys.path[:0] = [str(ROOT), str(Path(__file__).resolve().parent)]
 import paralleltasks as pt  # noqa: E402
 
 import environments  # noqa: E402,F401  (registers the tasks)
-from evorobotpy3 import runner, seeds  # noqa: E402
+from evorobotpy3 import seeds  # noqa: E402
 from evorobotpy3.config import load_experiment  # noqa: E402
-from evorobotpy3.evaluation import EvaluationError  # noqa: E402
+from evorobotpy3.runtime import runner  # noqa: E402
+from evorobotpy3.runtime.evaluation import EvaluationError  # noqa: E402
 
 #: (workload, label, [ALGO] values) of every identity run.
 CASES = pt.identity_cases()
@@ -73,7 +74,7 @@ def _launch(ranks: int, *args: str, timeout: float = 300) -> subprocess.Complete
 # ---------------------------------------------------------------------- the driver
 def drive(out: Path) -> None:
     """Every identity case into ``out/<workload>/<label>``, then a planted failure."""
-    from evorobotpy3.mpi import world_comm
+    from evorobotpy3.runtime.mpi import world_comm
 
     comm = world_comm()
     rank = comm.Get_rank() if comm is not None else 0
@@ -112,7 +113,7 @@ def mpi_runs(tmp_path_factory):
 
 # ---------------------------------------------------------------------- tests
 def test_static_rows_cover_any_batch_exactly_once():
-    from evorobotpy3.mpi import MPIEvaluator
+    from evorobotpy3.runtime.mpi import MPIEvaluator
 
     class FakeComm:
         def __init__(self, rank: int, size: int) -> None:
@@ -133,7 +134,7 @@ def test_static_rows_cover_any_batch_exactly_once():
 
 
 def test_not_under_mpi_without_a_launcher(monkeypatch):
-    from evorobotpy3 import mpi
+    from evorobotpy3.runtime import mpi
 
     for name in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS", "PMIX_SIZE",
                  "PMI_RANK", "OMPI_COMM_WORLD_RANK", "PMIX_RANK"):

@@ -7,9 +7,9 @@ import pytest
 import scipy.linalg
 from threadpoolctl import threadpool_limits
 
-from evorobotpy3.ranking import linear_table, nes_table, rank_values
-from evorobotpy3.snes import SNES
-from evorobotpy3.xnes import XNES, lowrank_expm_factors, times_lowrank_expm
+from evorobotpy3.strategies.ranking import linear_table, nes_table, rank_values
+from evorobotpy3.strategies.snes import SNES
+from evorobotpy3.strategies.xnes import XNES, lowrank_expm_factors, times_lowrank_expm
 
 
 @pytest.fixture(autouse=True)

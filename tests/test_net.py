@@ -1,4 +1,4 @@
-"""Tests of evorobotpy3.net and evorobotpy3.normalizer.
+"""Tests of evorobotpy3.policy.net and evorobotpy3.policy.normalizer.
 
 The forward pass is checked against an independent, loop-based re-implementation of
 evonet's update rule (blocks written out by hand below, parameters read sequentially as
@@ -12,8 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from evorobotpy3.net import NOISE_CHUNK, Network
-from evorobotpy3.normalizer import Normalizer, ObservationStats
+from evorobotpy3.policy.net import NOISE_CHUNK, Network
+from evorobotpy3.policy.normalizer import Normalizer, ObservationStats
 
 # ---------------------------------------------------------------- parameter counts
 

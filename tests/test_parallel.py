@@ -13,10 +13,12 @@ import numpy as np
 import paralleltasks as pt
 import pytest
 
-from evorobotpy3 import runfiles, runner, seeds
+from evorobotpy3 import seeds
 from evorobotpy3.config import load_experiment
-from evorobotpy3.evaluation import EvaluationError, SerialEvaluator, create_evaluator
-from evorobotpy3.workers import ProcessEvaluator
+from evorobotpy3.runtime import runfiles, runner
+from evorobotpy3.runtime.evaluation import EvaluationError, SerialEvaluator
+from evorobotpy3.runtime.evaluators import create_evaluator
+from evorobotpy3.runtime.workers import ProcessEvaluator
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -1,4 +1,4 @@
-"""Tests of evorobotpy3.policy: the [POLICY] schema, seeded rollouts on Gymnasium envs,
+"""Tests of evorobotpy3.policy.policy: the [POLICY] schema, seeded rollouts on Gymnasium envs,
 normalisation protocol, non-finite handling, the id resolver and the .ini experiments."""
 
 from __future__ import annotations
@@ -11,14 +11,13 @@ import pytest
 from conftest import run_script
 
 from evorobotpy3 import seeds
-from evorobotpy3.net import Network
 from evorobotpy3.options import ConfigError
-from evorobotpy3.policy import (
+from evorobotpy3.policy.net import Network
+from evorobotpy3.policy.policy import (
     INVALID_FITNESS,
     POLICY_OPTIONS,
     PolicyTask,
     parse_env_value,
-    register,
     resolve_gymnasium_id,
     validate_policy,
 )
@@ -327,7 +326,7 @@ def test_task_base_hooks_raise_not_implemented():
 # ---------------------------------------------------------------- resolver
 
 def test_resolver_maps_gymnasium_ids():
-    register()
+    """The registry resolves every Gymnasium id without any registration step."""
     assert resolve_gymnasium_id("CartPole-v1") == "CartPole-v1"
     assert resolve_gymnasium_id("Counting-v0") is None
     gymnasium.register(id="evorobotpy3/Counting-v0", entry_point=CountingEnv)

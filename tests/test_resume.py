@@ -1,4 +1,4 @@
-"""Crash safety (issue 9): SIGKILL at a random moment, then ``--resume``, gives the files of
+"""Crash safety: SIGKILL at a random moment, then ``--resume``, gives the files of
 an uninterrupted run, for every algorithm, with symmetric sampling on and off, serial and
 with ``-w 2``; replications resume where they were; clean stops on SIGINT/SIGTERM; what a
 checkpoint holds; budget extension; one job per run.
@@ -27,9 +27,9 @@ import pytest
 from conftest import BIN, ROOT
 from threadpoolctl import threadpool_limits
 
-from evorobotpy3 import runfiles, runner
 from evorobotpy3.config import load_experiment
-from evorobotpy3.evoalgo import CHECKPOINT_FORMAT
+from evorobotpy3.runtime import runfiles, runner
+from evorobotpy3.runtime.evoalgo import CHECKPOINT_FORMAT
 
 TESTS = Path(__file__).resolve().parent
 

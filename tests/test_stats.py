@@ -9,7 +9,7 @@ import pytest
 import scikit_posthocs
 from scipy import stats as scipy_stats
 
-from evorobotpy3 import stats
+from evorobotpy3.analysis import stats
 
 # Fixed samples (no ties inside a group, a few ties across groups).
 A = [325.2, 301.7, 290.4, 350.9, 280.1, 310.0, 298.3, 333.3]

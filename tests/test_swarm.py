@@ -15,7 +15,7 @@ from environments.swarm import SwarmTask  # noqa: E402
 from evorobotpy3 import seeds  # noqa: E402
 from evorobotpy3.config import load_experiment  # noqa: E402
 from evorobotpy3.options import ConfigError  # noqa: E402
-from evorobotpy3.policy import PolicyTask  # noqa: E402
+from evorobotpy3.policy.policy import PolicyTask  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 GYM_IDS = {"aggregation": "evorobotpy3/SwarmAggregation-v0",
@@ -62,7 +62,7 @@ def test_evaluate_is_the_mean_of_seeded_episodes():
 @pytest.mark.parametrize("name", ["aggregation", "foraging"])
 @pytest.mark.parametrize("architecture,nhiddens", [(2, 10), (0, 10), (0, 0)])
 def test_step_api_driven_by_net_py_equals_the_fused_evaluation(name, architecture, nhiddens):
-    """Face (a): PolicyTask (evorobotpy3.net) on the Gymnasium env; face (b): C."""
+    """Face (a): PolicyTask (evorobotpy3.policy.net) on the Gymnasium env; face (b): C."""
     policy = dict(PAPER, architecture=architecture, nhiddens=nhiddens, maxsteps=1000,
                   episodes=2)
     fused = SwarmTask(name, {}, policy)

@@ -7,28 +7,24 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-import re
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from . import runfiles, seeds
-from .config import Experiment
-from .evaluation import Evaluator, SerialEvaluator, create_evaluator
-from .evoalgo import LOOP_OPTIONS, PAPER_ES, Progress, Run, RunSummary, step_budget, variant_label
-from .options import ConfigError
-from .task import Task
+from .. import seeds
+from ..config import LOOP_OPTIONS, Experiment
+from ..options import ConfigError
+from ..task import Task
+from ..variants import PAPER_VARIANTS, parse_label, variant_label
+from . import runfiles
+from .evaluation import Evaluator, SerialEvaluator
+from .evaluators import create_evaluator
+from .evoalgo import Progress, Run, RunSummary, step_budget
 
-__all__ = ["PAPER_VARIANTS", "PostEvaluation", "describe", "evolve", "load_genome",
-           "parse_variants", "post_evaluate", "preflight"]
-
-#: The paper's 12 variants (§2.4): every ES with/without symmetric sampling and weight decay.
-PAPER_VARIANTS = tuple(f"{es}{suffix}" for es in PAPER_ES
-                       for suffix in ("", "_s", "_wd", "_swd"))
-
-_VARIANT = re.compile(rf"^({'|'.join(map(re.escape, PAPER_ES))})(?:_(s|wd|swd))?$")
+__all__ = ["PostEvaluation", "RunOutcome", "describe", "evolve", "load_genome",
+           "parse_variants", "post_evaluate", "preflight", "write_experiment_ini"]
 
 
 def parse_variants(text: str, exp: Experiment) -> list[tuple[str, Experiment]]:
@@ -46,12 +42,7 @@ def parse_variants(text: str, exp: Experiment) -> list[tuple[str, Experiment]]:
                           "CMA-ES,CMA-ES_s")
     out = []
     for label in labels:
-        match = _VARIANT.match(label)
-        algo = match.group(1) if match else label
-        overrides = {}
-        if match:
-            suffix = match.group(2) or ""
-            overrides = {"symmetric": int("s" in suffix), "wdecay": int("wd" in suffix)}
+        algo, overrides = parse_label(label)
         base = exp if algo == exp.algo else _loop_only(exp)
         try:
             variant = base.with_algo(overrides, algo=algo)
@@ -74,7 +65,7 @@ def describe(exp: Experiment, task: Task) -> list[str]:
     lines = [f"experiment   {exp.path}", f"environment  {exp.environment}"]
     lines += [f"             {line}" for line in task.describe()]
     lines.append(f"parameters   {task.nparams}")
-    k = exp.strategy_cls.evaluations_per_generation(task.nparams, exp.algo_opts)
+    k = exp.strategy_cls.evaluations_per_generation(task.nparams, exp.strategy_opts)
     lines.append(f"algorithm    {exp.algo} ({variant_label(exp.algo, exp.algo_opts)})")
     for section, values in (("ALGO", exp.algo_opts), ("POLICY", exp.policy_opts),
                             ("ENV", exp.env_opts)):

@@ -19,7 +19,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.ticker import MaxNLocator
 
-from .results import BESTFIT, BESTGFIT, STEPS, Metric, Task, base_of, family_of
+from ..statrow import BESTFIT, BESTGFIT, STEPS
+from ..variants import OTHERS, base_of, family_of
+from .results import Metric, TaskResults
 
 __all__ = [
     "step_grid",
@@ -37,8 +39,8 @@ __all__ = [
 ]
 
 _FAMILY_COLOURS = {"CMA-ES": "#d62728", "sNES": "#2ca02c", "xNES": "#1f77b4",
-                   "others": "#7f7f7f"}
-_SUFFIX_SHADE = {"": 0.0, "s": 0.35, "wd": 0.55, "swd": 0.7}
+                   OTHERS: "#7f7f7f"}
+_SUFFIX_SHADE = {"": 0.0, "_s": 0.35, "_wd": 0.55, "_swd": 0.7}
 _EXTRA_COLOURS = ("#9467bd", "#8c564b", "#e377c2", "#bcbd22", "#17becf", "#ff7f0e")
 
 
@@ -46,11 +48,10 @@ def variant_colour(label: str) -> str:
     """A fixed colour per variant: red/green/blue per family (as in the paper), lighter
     for _s, _wd, _swd; other algorithms get distinct fixed colours by name."""
     family = family_of(label)
-    if family == "others":
+    if family == OTHERS:
         index = sum(label.encode()) % len(_EXTRA_COLOURS)
         return _EXTRA_COLOURS[index]
-    suffix = label[len(base_of(label)) + 1:] if "_" in label else ""
-    shade = _SUFFIX_SHADE.get(suffix, 0.85)
+    shade = _SUFFIX_SHADE[label[len(base_of(label)):]]
     rgb = np.array(mcolors.to_rgb(_FAMILY_COLOURS[family]))
     return mcolors.to_hex(rgb + (1.0 - rgb) * shade)
 
@@ -89,7 +90,7 @@ class Curve:
     runs: int
 
 
-def convergence_curves(task: Task, metric: Metric, points: int = 200
+def convergence_curves(task: TaskResults, metric: Metric, points: int = 200
                        ) -> tuple[np.ndarray, dict[str, Curve]]:
     """Per variant, the performance of its runs on a common step grid.
 
@@ -136,7 +137,7 @@ def _axis_label(metric: Metric) -> str:
             else "best post-evaluated fitness")
 
 
-def plot_convergence(task: Task, metric: Metric, stem: Path, log_scale: bool | None = None,
+def plot_convergence(task: TaskResults, metric: Metric, stem: Path, log_scale: bool | None = None,
                      points: int = 200) -> list[Path]:
     """Figure 5: mean ± std of the best post-evaluated performance against steps.
 
@@ -176,7 +177,7 @@ def _log_values(samples: list[np.ndarray]) -> tuple[list[np.ndarray], str]:
     return [np.log10(np.maximum(s, floor)) for s in samples], note
 
 
-def plot_violins(task: Task, metric: Metric, stem: Path, log_scale: bool | None = None
+def plot_violins(task: TaskResults, metric: Metric, stem: Path, log_scale: bool | None = None
                  ) -> list[Path]:
     """Figure 6: the distribution of final performance per variant (white line: median).
 
@@ -218,7 +219,7 @@ def plot_violins(task: Task, metric: Metric, stem: Path, log_scale: bool | None 
     return save_figure(figure, stem)
 
 
-def plot_scatter(task: Task, metric: Metric, stem: Path, rho: float, pvalue: float,
+def plot_scatter(task: TaskResults, metric: Metric, stem: Path, rho: float, pvalue: float,
                  log_scale: bool | None = None) -> list[Path]:
     """Figure 7: |w| against performance for every finished run, with Spearman ρ.
 

@@ -3,7 +3,7 @@
 Every rank runs the whole generation loop with the same deterministic strategy, so every
 rank already holds all candidate rows; a rank evaluates rows ``rank, rank + K, rank + 2K,
 ...`` (any number of rows, any K) and the per-row results – fitness, steps, invalid
-episodes, normalisation sums, extras: O(λ) numbers, never parameter vectors – are
+episodes, normalisation sums: O(λ) numbers, never parameter vectors – are
 all-gathered, so every rank continues with identical numbers.  Rank 0 alone is root
 (prints and writes files).
 
@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from ..task import EvalResult, Task
 from .evaluation import EvaluationError, Evaluator, single_blas_thread
-from .task import EvalResult, Task
 
 __all__ = ["MPIEvaluator", "launched_size", "process_is_root", "world_comm"]
 
@@ -75,6 +75,13 @@ def process_is_root() -> bool:
     return comm is None or comm.Get_rank() == 0
 
 
+def _mpi_max() -> Any:
+    """``MPI.MAX``; mpi4py is imported only once a launcher asked for MPI (see the module doc)."""
+    from mpi4py import MPI
+
+    return MPI.MAX
+
+
 class MPIEvaluator(Evaluator):
     """Rows split statically over the ranks of ``comm``; results all-gathered."""
 
@@ -93,7 +100,7 @@ class MPIEvaluator(Evaluator):
                  collect: Sequence[bool] | None = None) -> list[EvalResult]:
         n = len(genomes)
         flags = collect if collect is not None else [False] * n
-        mine: list[tuple[int, float, int, int, np.ndarray | None, dict[str, float]]] = []
+        mine: list[tuple[int, float, int, int, np.ndarray | None]] = []
         failure: tuple[str, str] | None = None
         with single_blas_thread():
             for k in self.rows_of(n):
@@ -106,15 +113,15 @@ class MPIEvaluator(Evaluator):
                                traceback.format_exc())
                     break
                 mine.append((k, float(r.fitness), int(r.steps), int(r.invalid),
-                             r.norm_stats, dict(r.extras)))
+                             r.norm_stats))
         gathered = self.comm.allgather((mine, failure))
         for _, fail in gathered:
             if fail is not None:
                 raise EvaluationError(fail[0], fail[1])
         results: list[EvalResult | None] = [None] * n
         for rows, _ in gathered:
-            for k, fitness, steps, invalid, norm_stats, extras in rows:
-                results[k] = EvalResult(fitness, steps, norm_stats, invalid, extras)
+            for k, fitness, steps, invalid, norm_stats in rows:
+                results[k] = EvalResult(fitness, steps, norm_stats, invalid)
         missing = [k for k, r in enumerate(results) if r is None]
         if missing:  # pragma: no cover - would be a bug in rows_of
             raise EvaluationError(f"MPI all-gather lost rows {missing}")
@@ -124,6 +131,4 @@ class MPIEvaluator(Evaluator):
         self.task.set_state(state)
 
     def agree_stop(self, requested: bool) -> bool:
-        from mpi4py import MPI
-
-        return bool(self.comm.allreduce(int(bool(requested)), op=MPI.MAX))
+        return bool(self.comm.allreduce(int(bool(requested)), op=_mpi_max()))

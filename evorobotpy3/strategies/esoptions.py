@@ -7,14 +7,11 @@ paper default depends on d use the sentinel 0 ("auto") and are resolved here.
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
-from typing import Any
-
-from .options import ConfigError, Option
+from ..options import Option
 from .strategy import default_samplesize
 
 __all__ = ["SAMPLESIZE", "SYMMETRIC", "WDECAY", "auto_nes_rate", "nes_rate", "positive_rate",
-           "resolve_options", "sample_count"]
+           "sample_count"]
 
 
 def _samplesize_check(value: int) -> str | None:
@@ -41,35 +38,6 @@ def nes_rate(name: str, doc: str) -> Option:
     """A NES rate whose default min(1/d, 0.25) (Table 6) is selected by 0."""
     return Option(name, float, 0.0, doc + "; 0 = min(1/d, 0.25) (Table 6)", low=0.0,
                   allowed="0 (auto) or a number > 0")
-
-
-def resolve_options(options: Sequence[Option], opts: Mapping[str, Any]) -> dict[str, Any]:
-    """Fill missing options with their defaults and validate every value.
-
-    Keys that are not declared (e.g. the loop's ``maxmsteps``) are ignored.  Raises
-    ConfigError located in section ALGO.
-    """
-    resolved: dict[str, Any] = {}
-    for opt in options:
-        value = opts.get(opt.name, opt.default)
-        try:
-            if opt.type in (int, float) and isinstance(value, str):
-                value = opt.parse(value)
-            elif opt.type is int:
-                if isinstance(value, float) and not value.is_integer():
-                    raise ConfigError(f"expected {opt.describe_allowed()}, got {value!r}",
-                                      option=opt.name)
-                value = int(value)
-            elif opt.type is float:
-                value = float(value)
-            opt.validate(value)
-        except (TypeError, ValueError) as error:
-            if isinstance(error, ConfigError):
-                raise error.located(section="ALGO") from None
-            raise ConfigError(f"expected {opt.describe_allowed()}, got {value!r}",
-                              section="ALGO", option=opt.name) from None
-        resolved[opt.name] = value
-    return resolved
 
 
 def sample_count(d: int, samplesize: int) -> int:

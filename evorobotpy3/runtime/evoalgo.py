@@ -26,28 +26,17 @@ from typing import Any
 
 import numpy as np
 
-from . import runfiles, seeds
-from .config import Experiment
-from .evaluation import Evaluator
-from .options import Option
-from .strategy import Strategy
-from .task import Task
+from .. import seeds
+from ..config import Experiment
+from ..statrow import AVGFIT, BESTSAM, STAT_WIDTH, WEIGHTSIZE
+from ..strategies.strategy import Strategy
+from ..task import Task
+from ..variants import variant_label
+from . import runfiles
+from .evaluation import Evaluator, single_blas_thread
 
-__all__ = ["CHECKPOINT_FORMAT", "LOOP_OPTIONS", "NORM_EPISODE_SHARE", "PAPER_ES", "Progress",
-           "Run", "RunSummary", "step_budget"]
-
-LOOP_OPTIONS: tuple[Option, ...] = (
-    Option("maxmsteps", float, 1.0, "budget in millions of environment steps (every episode, "
-           "post-evaluation included; one Rosenbrock evaluation is one step)",
-           low=0.0, low_open=True),
-    Option("statinterval", int, 1, "record a row of statS every N generations (the last "
-           "generation is always recorded); > 1 keeps long cheap runs' files small", low=1),
-    Option("saveeach", float, 5.0, "longest wall-clock time, in minutes, between two saves of "
-           "the run files and the checkpoint (0 = after every generation); they are also saved "
-           "after the first generation, at the end, and after any generation when a save costs "
-           "under 1 % of the time since the last one (so long generations are all saved)",
-           low=0.0),
-)
+__all__ = ["CHECKPOINT_FORMAT", "NORM_EPISODE_SHARE", "Progress", "Run", "RunSummary",
+           "step_budget"]
 
 #: Version of the checkpoint layout; a checkpoint of another version is refused.
 CHECKPOINT_FORMAT = 1
@@ -146,7 +135,7 @@ class Run:
         self.bestgsol = np.zeros(0)
         self.stat: list[np.ndarray] = []
         #: the row of the latest generation (recorded in ``stat`` every statinterval gens)
-        self.last_row = np.zeros(6)
+        self.last_row = np.zeros(STAT_WIDTH)
         self.stat_interval = int(exp.algo_opts.get("statinterval", 1))
         self.norm_budget = 0.0
         self.norm_collected = 0
@@ -167,7 +156,7 @@ class Run:
             "gen": np.int64(self.gen), "steps": np.int64(self.steps),
             "bestfit": np.float64(self.bestfit), "bestgfit": np.float64(self.bestgfit),
             "bestsol": self.bestsol, "bestgsol": self.bestgsol,
-            "stat": np.asarray(self.stat, dtype=np.float64).reshape(-1, 6),
+            "stat": np.asarray(self.stat, dtype=np.float64).reshape(-1, STAT_WIDTH),
             "last_row": self.last_row,
             "norm_budget": np.float64(self.norm_budget),
             "norm_collected": np.int64(self.norm_collected),
@@ -223,7 +212,7 @@ class Run:
         self.bestgfit = float(data["bestgfit"])
         self.bestsol = data["bestsol"].astype(np.float64)
         self.bestgsol = data["bestgsol"].astype(np.float64)
-        self.stat = [row for row in data["stat"].astype(np.float64).reshape(-1, 6)]
+        self.stat = list(data["stat"].astype(np.float64).reshape(-1, STAT_WIDTH))
         self.last_row = data["last_row"].astype(np.float64)
         self.norm_budget = float(data["norm_budget"])
         self.norm_collected = int(data["norm_collected"])
@@ -240,7 +229,7 @@ class Run:
         temporary copy of each atomic write (checked before the run starts)."""
         state = sum(np.asarray(v).nbytes for v in self._checkpoint_arrays(0.0).values())
         per_gen = self.strategy.evaluations_per_generation(self.task.nparams,
-                                                           self.exp.algo_opts)
+                                                           self.exp.strategy_opts)
         # episodes are assumed to last a tenth of their maximum on average (early robots fall)
         episode = max(1, int(getattr(self.task, "maxsteps", 1)) // 10)
         steps_per_gen = max(1, per_gen * self.task.episodes * episode)
@@ -288,7 +277,8 @@ class Run:
         pct = 100.0 * self.steps / self.budget
         line = (f"Seed {self.seed} ({pct:.1f}%) gen {self.gen} msteps {self.steps // 1000000} "
                 f"bestfit {self.bestfit:.2f} bestgfit {self.bestgfit:.2f} "
-                f"bestsam {last[3]:.2f} avgfit {last[4]:.2f} paramsize {last[5]:.2f}")
+                f"bestsam {last[BESTSAM]:.2f} avgfit {last[AVGFIT]:.2f} "
+                f"paramsize {last[WEIGHTSIZE]:.2f}")
         extras = self.task.fit_extras(self.bestfit, self.bestgfit)
         return f"{line} {extras}" if extras else line
 
@@ -311,7 +301,15 @@ class Run:
 
     # ----------------------------------------------------------------- the loop
     def run(self) -> RunSummary:
-        """Evolve until the step budget is spent; returns the final summary."""
+        """Evolve until the step budget is spent; returns the final summary.
+
+        BLAS runs one thread throughout (as in worker processes and under ``bin/es.py``):
+        multi-threaded BLAS may sum in another order, and the strategy's numbers would then
+        depend on the machine's thread count."""
+        with single_blas_thread():
+            return self._run()
+
+    def _run(self) -> RunSummary:
         start = self.clock()
         last_save = start
         save_cost = 0.0
@@ -323,8 +321,9 @@ class Run:
             if self.progress is not None and self.evaluator.is_root:
                 last = self.last_row
                 self.progress(Progress(self.seed, self.gen, self.steps, self.budget,
-                                       self.bestfit, self.bestgfit, float(last[3]),
-                                       float(last[4]), float(last[5]), elapsed, self.invalid))
+                                       self.bestfit, self.bestgfit, float(last[BESTSAM]),
+                                       float(last[AVGFIT]), float(last[WEIGHTSIZE]), elapsed,
+                                       self.invalid))
             if self.evaluator.agree_stop(self.should_stop()):  # collective under MPI
                 break
             since = now - last_save
@@ -385,7 +384,7 @@ class Run:
             self.evaluator.set_task_state(task.get_state())
         self.gen += 1
         finite = fitness[np.isfinite(fitness)]
-        self.last_row = np.array([self.steps, self.bestfit, self.bestgfit, bestsam,
+        self.last_row = np.array([self.steps, self.bestfit, self.bestgfit, bestsam,  # STAT_COLUMNS
                                   float(np.mean(finite)) if finite.size else -np.inf,
                                   float(np.mean(np.abs(strategy.center)))])
         if self.gen % self.stat_interval == 0:
@@ -402,20 +401,6 @@ class Run:
         self.invalid += int(flagged.sum() + np.count_nonzero(bad & (flagged == 0)))
         fitness[bad] = -np.inf
         return fitness
-
-
-#: The ES families of the paper, each with the variants <ES>, <ES>_s, <ES>_wd, <ES>_swd.
-PAPER_ES = ("CMA-ES", "sNES", "xNES")
-
-
-def variant_label(algo: str, algo_opts: dict[str, Any]) -> str:
-    """The paper's name of a variant: CMA-ES, CMA-ES_s, CMA-ES_wd, CMA-ES_swd, …"""
-    sym = int(algo_opts.get("symmetric", 0) or 0) == 1
-    wd = int(algo_opts.get("wdecay", 0) or 0) == 1
-    if algo not in PAPER_ES:
-        return algo
-    suffix = ("s" if sym else "") + ("wd" if wd else "")
-    return f"{algo}_{suffix}" if suffix else algo
 
 
 def _settings_change(saved_json: str, now: dict[str, Any]) -> str:

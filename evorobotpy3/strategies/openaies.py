@@ -20,8 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .options import Option
-from .registry import register_strategy
+from ..options import Option
 from .sampling import WEIGHT_DECAY, gaussian_directions, mirror, pair_seed_ids
 from .strategy import Strategy
 
@@ -36,7 +35,6 @@ def centered_ranks(fitness: np.ndarray) -> np.ndarray:
     return ranks / (n - 1) - 0.5
 
 
-@register_strategy
 class OpenAIES(Strategy):
     """OpenAI-ES with mirrored sampling, centred ranks and Adam."""
 
@@ -57,7 +55,7 @@ class OpenAIES(Strategy):
     )
     state_fields = ("theta", "adam_m", "adam_v", "t", "_directions")
 
-    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
+    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
         self.pairs = int(self.opts["samplesize"])
         self.sigma = float(self.opts["noisestddev"])
@@ -68,8 +66,8 @@ class OpenAIES(Strategy):
         self._directions = np.zeros((self.pairs, self.d))
 
     @classmethod
-    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any]) -> int:
-        return 2 * int(opts["samplesize"])
+    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any] | None = None) -> int:
+        return 2 * int(cls.resolve(opts)["samplesize"])
 
     @property
     def center(self) -> np.ndarray:

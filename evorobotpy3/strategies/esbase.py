@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .esoptions import resolve_options, sample_count
+from .esoptions import sample_count
 from .ranking import fold_pairs, rank_values
 from .sampling import mirror, pair_seed_ids, weight_decay
 from .strategy import Strategy
@@ -23,25 +23,24 @@ __all__ = ["GaussianES"]
 class GaussianES(Strategy):
     """Base of the Gaussian ESs with the paper's ``symmetric`` and ``wdecay`` options.
 
-    Sets ``o`` (resolved options), ``symmetric``, ``wdecay``, ``lam`` (directions per
+    Sets ``symmetric``, ``wdecay``, ``lam`` (directions per
     generation), ``k`` (candidates: λ, or 2λ when symmetric), ``theta``, ``directions``
     (the pending ask's standard-normal draws) and ``asked``.
     """
 
-    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
+    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
-        self.o = resolve_options(self.options, opts)
-        self.symmetric = bool(self.o["symmetric"])
-        self.wdecay = bool(self.o["wdecay"])
-        self.lam = sample_count(self.d, self.o["samplesize"])
+        self.symmetric = bool(self.opts["symmetric"])
+        self.wdecay = bool(self.opts["wdecay"])
+        self.lam = sample_count(self.d, self.opts["samplesize"])
         self.k = 2 * self.lam if self.symmetric else self.lam
         self.theta = self.x0.copy()
         self.directions = np.zeros((self.lam, self.d))
         self.asked = False
 
     @classmethod
-    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any]) -> int:
-        o = resolve_options(cls.options, opts)
+    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any] | None = None) -> int:
+        o = cls.resolve(opts)
         lam = sample_count(d, o["samplesize"])
         return 2 * lam if o["symmetric"] else lam
 

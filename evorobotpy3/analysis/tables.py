@@ -14,8 +14,9 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+from ..variants import OTHERS, PAPER_ES, base_of
 from . import stats
-from .results import FAMILIES, Metric, Run, Task, Variant, base_of, choose_metric
+from .results import Metric, RunRecord, TaskResults, VariantResults, choose_metric
 
 __all__ = [
     "Options",
@@ -106,19 +107,19 @@ class Analysis:
     notes: list[str] = field(default_factory=list)
 
 
-def _performance(metric: Metric) -> Callable[[Run], float | None]:
+def _performance(metric: Metric) -> Callable[[RunRecord], float | None]:
     return metric.performance
 
 
-def _param_size(run: Run) -> float | None:
+def _param_size(run: RunRecord) -> float | None:
     return run.param_size
 
 
-def _runtime(run: Run) -> float | None:
+def _runtime(run: RunRecord) -> float | None:
     return run.wall_time
 
 
-def _values(variant: Variant, measure: Callable[[Run], float | None]) -> list[float]:
+def _values(variant: VariantResults, measure: Callable[[RunRecord], float | None]) -> list[float]:
     values = [measure(run) for run in variant.runs]
     return [float(v) for v in values if v is not None and math.isfinite(v)]
 
@@ -127,8 +128,8 @@ def _test_for(options: Options, groups: dict[str, list[float]]) -> stats.GroupTe
     return stats.compare_groups(groups, method=options.test, correction=options.correction)
 
 
-def _summary_column(task: Task, measure: Callable[[Run], float | None], best: str | None,
-                    options: Options) -> tuple[dict[str, Cell], stats.GroupTest]:
+def _summary_column(task: TaskResults, measure: Callable[[RunRecord], float | None],
+                    best: str | None, options: Options) -> tuple[dict[str, Cell], stats.GroupTest]:
     groups = {variant.label: _values(variant, measure) for variant in task.variants}
     test = _test_for(options, groups)
     summaries = {label: stats.summarize(values, options.ddof) for label, values in groups.items()}
@@ -178,9 +179,9 @@ def _metric_phrase(metrics: dict[str, Metric]) -> str:
             + "; ".join(parts))
 
 
-def _summary_table(tasks: Sequence[Task], key: str, title: str, caption: str,
-                   measure_of: Callable[[Task], Callable[[Run], float | None]],
-                   best_of: Callable[[Task], str | None], options: Options,
+def _summary_table(tasks: Sequence[TaskResults], key: str, title: str, caption: str,
+                   measure_of: Callable[[TaskResults], Callable[[RunRecord], float | None]],
+                   best_of: Callable[[TaskResults], str | None], options: Options,
                    tests: list) -> Table:
     rows = sorted({variant.label for task in tasks for variant in task.variants})
     cells: dict[tuple[str, str], Cell] = {}
@@ -192,10 +193,10 @@ def _summary_table(tasks: Sequence[Task], key: str, title: str, caption: str,
     return Table(key, title, caption, [task.name for task in tasks], rows, cells)
 
 
-def _spearman_table(tasks: Sequence[Task], metrics: dict[str, Metric],
+def _spearman_table(tasks: Sequence[TaskResults], metrics: dict[str, Metric],
                     options: Options) -> Table:
     present = {variant.family for task in tasks for variant in task.variants}
-    rows = [family for family in (*FAMILIES, "others") if family in present] + [OVERALL]
+    rows = [family for family in (*PAPER_ES, OTHERS) if family in present] + [OVERALL]
     cells = {}
     for task in tasks:
         metric = metrics[task.name]
@@ -223,7 +224,7 @@ def _spearman_table(tasks: Sequence[Task], metrics: dict[str, Metric],
                  row_header="family")
 
 
-def _pair_rows(task: Task, measure: Callable[[Run], float | None], options: Options,
+def _pair_rows(task: TaskResults, measure: Callable[[RunRecord], float | None], options: Options,
                used: stats.GroupTest) -> list[PairRow]:
     """Every pair of variants of ``task`` (in label order) compared by both tests;
     ``used`` is the test behind the table marks of this column."""
@@ -256,7 +257,7 @@ def _against_base(row: PairRow) -> PairRow | None:
     return None
 
 
-def _notes(tasks: Sequence[Task]) -> list[str]:
+def _notes(tasks: Sequence[TaskResults]) -> list[str]:
     notes = []
     for task in tasks:
         for variant in task.variants:
@@ -279,7 +280,7 @@ def _notes(tasks: Sequence[Task]) -> list[str]:
     return notes
 
 
-def analyse(tasks: Sequence[Task], options: Options | None = None) -> Analysis:
+def analyse(tasks: Sequence[TaskResults], options: Options | None = None) -> Analysis:
     """Build Tables 7–10 and the pairwise tests for ``tasks`` (one column per task)."""
     options = options or Options()
     metrics = {task.name: choose_metric(task, options.metric) for task in tasks}

@@ -30,17 +30,15 @@ from typing import Any
 
 import numpy as np
 
+from ..options import Option
 from .esbase import GaussianES
 from .esoptions import SAMPLESIZE, SYMMETRIC, WDECAY, auto_nes_rate, nes_rate, positive_rate
-from .options import Option
 from .ranking import TABLES
-from .registry import register_strategy
 from .sampling import gaussian_directions
 
 __all__ = ["SNES"]
 
 
-@register_strategy
 class SNES(GaussianES):
     """Separable NES; state: centre ``theta``, per-coordinate ``sigma``, pending directions."""
 
@@ -56,9 +54,9 @@ class SNES(GaussianES):
     )
     state_fields = ("theta", "sigma", "directions", "asked")
 
-    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
+    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
-        o = self.o
+        o = self.opts
         self.eta_theta = float(o["eta_theta"])
         self.eta_sigma = auto_nes_rate(o["eta_sigma"], self.d)
         table, offset = TABLES[o["utilities"]]

@@ -20,7 +20,7 @@ Messages (pickled, between our own processes only):
 A worker that dies (killed, a segfault in a native library) is noticed through its process
 sentinel or a closed pipe; it is replaced and its in-flight jobs go back to the queue –
 same genome and job seed, so the same numbers.  A job that raises ends the batch with an
-:class:`~evorobotpy3.evaluation.EvaluationError` carrying the worker's message.
+:class:`~evorobotpy3.runtime.evaluation.EvaluationError` carrying the worker's message.
 """
 
 from __future__ import annotations
@@ -34,15 +34,15 @@ import signal
 import traceback
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
+from ..config import Experiment
+from ..registry import get_task_spec, task_names
+from ..task import EvalResult
 from .evaluation import EvaluationError, Evaluator
-from .task import EvalResult
-
-if TYPE_CHECKING:
-    from .config import Experiment
 
 __all__ = ["MAX_DEATHS_PER_JOB", "PREFETCH", "ProcessEvaluator", "SINGLE_THREAD_ENV"]
 
@@ -73,16 +73,10 @@ def _worker_main(conn: mpc.Connection, exp: Experiment, preload: Sequence[str]) 
         os.setsid()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:  # pragma: no cover - the environment variables already did it
-        pass
-    else:
-        threadpool_limits(limits=1)
+    threadpool_limits(limits=1)
     try:
         for module in preload:
-            with contextlib.suppress(ImportError):
-                importlib.import_module(module)
+            importlib.import_module(module)
         task = exp.build_task()
     except Exception as err:
         with contextlib.suppress(OSError):  # the parent may be gone already
@@ -150,8 +144,6 @@ def _exit_reason(exitcode: int | None) -> str:
 
 def _registration_modules() -> list[str]:
     """Modules that registered the parent's tasks (a worker imports them first)."""
-    from .registry import get_task_spec, task_names
-
     modules = set()
     for name in task_names():
         factory = get_task_spec(name).factory

@@ -38,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from ..options import Option
 from .denseops import gemm_update
 from .esbase import GaussianES
 from .esoptions import (
@@ -48,9 +49,7 @@ from .esoptions import (
     nes_rate,
     positive_rate,
 )
-from .options import Option
 from .ranking import TABLES
-from .registry import register_strategy
 from .sampling import gaussian_directions
 
 __all__ = ["XNES", "lowrank_expm_factors", "times_lowrank_expm"]
@@ -84,7 +83,6 @@ def times_lowrank_expm(m: np.ndarray, s: np.ndarray, b: np.ndarray, c: float, t:
     return gemm_update(out, mw * f, w, alpha=scale, beta=scale)
 
 
-@register_strategy
 class XNES(GaussianES):
     """Exponential NES; state: ``theta``, ``sigma``, the shape matrix ``B``, pending samples."""
 
@@ -101,9 +99,9 @@ class XNES(GaussianES):
     )
     state_fields = ("theta", "sigma", "B", "directions", "steps", "asked")
 
-    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
+    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
-        o = self.o
+        o = self.opts
         self.eta_theta = float(o["eta_theta"])
         self.eta_sigma = auto_nes_rate(o["eta_sigma"], self.d)
         self.eta_B = auto_nes_rate(o["eta_B"], self.d)

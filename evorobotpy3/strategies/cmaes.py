@@ -27,11 +27,12 @@ and every constant derived from them are those of a population of 2λ.  Because
 update is not corrected for the small downward bias of mirrored selection (Brockhoff et
 al., PPSN 2010); the paper does not correct it either.
 
-Differences from the reference implementation that are deliberate (its bugs, see
-facts/algorithms.md §2.1): the rank-μ term uses y = (x − θ)/σ; h_σ uses the generation
-count; the symmetric eigendecomposition ``eigh`` is refreshed lazily, every
-1/(10 d (c1 + c_μ)) generations (tutorial, §B.2), rather than a full ``eig`` each
-generation.  Only two d×d matrices are kept: C and its eigenvectors B (D is a vector).
+Deliberate differences from the reference implementation (evorobotpy3's CMA-ES), where it
+departs from the tutorial: the rank-μ term uses y = (x − θ)/σ (the reference used x − θ,
+which scales the term by σ²); h_σ uses the generation count; the symmetric
+eigendecomposition ``eigh`` is refreshed lazily, every 1/(10 d (c1 + c_μ)) generations
+(tutorial, §B.2), rather than a full ``eig`` each generation.  Only two d×d matrices are
+kept: C and its eigenvectors B (D is a vector).
 """
 
 from __future__ import annotations
@@ -41,12 +42,11 @@ from typing import Any
 
 import numpy as np
 
+from ..options import ConfigError, Option
 from .denseops import gemm_update
 from .esbase import GaussianES
 from .esoptions import SAMPLESIZE, SYMMETRIC, WDECAY, positive_rate
-from .options import ConfigError, Option
 from .ranking import cma_log_table
-from .registry import register_strategy
 from .sampling import gaussian_directions
 
 __all__ = ["CMAES", "cma_constants"]
@@ -90,7 +90,6 @@ def cma_constants(d: int, mueff: float, opts: Mapping[str, Any]) -> dict[str, fl
     return {"cs": cs, "damps": damps, "cc": cc, "c1": c1, "cmu": cmu}
 
 
-@register_strategy
 class CMAES(GaussianES):
     """CMA-ES (μ/μ_w, λ) with the paper's symmetric and weight-decay variants.
 
@@ -118,9 +117,9 @@ class CMAES(GaussianES):
     state_fields = ("theta", "sigma", "C", "B", "D", "ps", "pc", "generation",
                     "eigen_generation", "directions", "steps", "asked")
 
-    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
+    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
-        o = self.o
+        o = self.opts
         d = self.d
         if o["mu"] > self.k:
             raise ConfigError(f"mu = {o['mu']} exceeds the {self.k} candidates per generation",

@@ -7,33 +7,29 @@ its own seed and results are returned in order, the outcome does not depend on w
 process ran which job.
 
 * :class:`SerialEvaluator` – in the calling process (``-w 1``, the default);
-* :class:`~evorobotpy3.workers.ProcessEvaluator` – ``-w N`` persistent local worker
+* :class:`~evorobotpy3.runtime.workers.ProcessEvaluator` – ``-w N`` persistent local worker
   processes, jobs handed out one at a time as workers become free, dead workers replaced;
-* :class:`~evorobotpy3.mpi.MPIEvaluator` – every MPI rank runs the same loop and evaluates
-  a static share of the rows; the results are all-gathered.
+* :class:`~evorobotpy3.runtime.mpi.MPIEvaluator` – every MPI rank runs the same loop and
+  evaluates a static share of the rows; the results are all-gathered.
 
-:func:`create_evaluator` picks one: MPI whenever the program was launched by ``mpiexec``
-(or ``srun``) with more than one process, else serial or local workers by ``-w``.
+:func:`evorobotpy3.runtime.evaluators.create_evaluator` picks one.
 """
 
 from __future__ import annotations
 
 import contextlib
 from abc import ABC, abstractmethod
-from collections.abc import Callable, Mapping, Sequence
-from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
+from threadpoolctl import ThreadpoolController, threadpool_info
 
-from .task import EvalResult, Task
+from ..task import EvalResult, Task
 
-if TYPE_CHECKING:
-    from .config import Experiment
+__all__ = ["EvaluationError", "Evaluator", "SerialEvaluator", "single_blas_thread"]
 
-__all__ = ["EvaluationError", "Evaluator", "SerialEvaluator", "create_evaluator",
-           "single_blas_thread"]
-
-_controller: Any = None
+_controller: ThreadpoolController | None = None
 
 
 def single_blas_thread() -> contextlib.AbstractContextManager[Any]:
@@ -43,20 +39,12 @@ def single_blas_thread() -> contextlib.AbstractContextManager[Any]:
     threads the calling process has (multi-threaded BLAS may sum in another order).
     """
     global _controller
-    try:
-        from threadpoolctl import ThreadpoolController
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-        return contextlib.nullcontext()
     if _controller is None:
         _controller = ThreadpoolController()
     return _controller.limit(limits=1)
 
 
 def _blas_is_multithreaded() -> bool:
-    try:
-        from threadpoolctl import threadpool_info
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-        return False
     return any(pool.get("num_threads", 1) > 1 for pool in threadpool_info())
 
 
@@ -125,21 +113,3 @@ class SerialEvaluator(Evaluator):
     def set_task_state(self, state: Mapping[str, np.ndarray]) -> None:
         self.task.set_state(state)
 
-
-def create_evaluator(exp: Experiment, task: Task, workers: int = 1, *,
-                     notify: Callable[[str], None] | None = None) -> Evaluator:
-    """The evaluator for this process: MPI when launched by ``mpiexec -n K`` (K > 1,
-    whatever ``workers`` says), else serial for ``workers == 1`` and ``workers`` local
-    processes otherwise.  ``notify`` receives one-line notices (a replaced worker)."""
-    if workers < 1:
-        raise ValueError(f"-w must be at least 1, got {workers}")
-    from . import mpi
-
-    comm = mpi.world_comm()
-    if comm is not None:
-        return mpi.MPIEvaluator(task, comm)
-    if workers == 1:
-        return SerialEvaluator(task)
-    from .workers import ProcessEvaluator
-
-    return ProcessEvaluator(exp, workers, notify=notify)

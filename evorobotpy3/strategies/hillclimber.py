@@ -20,15 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from .options import Option
-from .registry import register_strategy
+from ..options import Option
 from .sampling import pair_seed_ids
 from .strategy import Strategy
 
 __all__ = ["HillClimber"]
 
 
-@register_strategy
 class HillClimber(Strategy):
     """A population of independent (1+1) climbers with per-gene mutation."""
 
@@ -44,7 +42,7 @@ class HillClimber(Strategy):
     )
     state_fields = ("parents", "parent_fitness", "_children", "_phase")
 
-    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any]) -> None:
+    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
         self.popsize = int(self.opts["popsize"])
         self.parents = np.repeat(self.x0[None, :], self.popsize, axis=0)
@@ -53,8 +51,9 @@ class HillClimber(Strategy):
         self._phase = 0  # 0: parents only (first generation without re-evaluation), 1: children
 
     @classmethod
-    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any]) -> int:
-        return int(opts["popsize"]) * (2 if int(opts["reevaluate"]) == 1 else 1)
+    def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any] | None = None) -> int:
+        o = cls.resolve(opts)
+        return int(o["popsize"]) * (2 if int(o["reevaluate"]) == 1 else 1)
 
     @property
     def reevaluate(self) -> bool:

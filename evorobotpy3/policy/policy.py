@@ -4,9 +4,9 @@
   :func:`validate_policy` rejects impossible combinations as :class:`ConfigError`.
 * :class:`PolicyTask` — the :class:`~evorobotpy3.task.Task` of any Gymnasium environment
   with a Box observation space and a Box or Discrete action space.
-* :func:`register` — makes every id Gymnasium knows usable as ``environment = …``: the name
-  ``evorobotpy3/<name>`` (the framework's own environments, e.g.
-  ``HalfCheetahBulletEnv-v5``), or else the name itself (``CartPole-v1``).
+* :func:`gymnasium_task_spec` — the registry's resolver that makes every id Gymnasium knows
+  usable as ``environment = …``: the name ``evorobotpy3/<name>`` (the framework's own
+  environments, e.g. ``HalfCheetahBulletEnv-v5``), or else the name itself (``CartPole-v1``).
 
 **Rollout** of ``evaluate(genome, seed, episodes, collect)``: episode ``e`` uses
 ``s_e = seeds.episode_seed(seed, e)`` for ``env.reset(seed=s_e)`` and
@@ -40,17 +40,17 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
 
+import gymnasium
 import numpy as np
 
-from . import seeds
-from .net import ARCHITECTURES, Network, _clip
+from .. import seeds
+from ..options import ConfigError, Option
+from ..task import EvalResult, Task, TaskSpec
+from .net import NETWORK_OPTIONS, Network, _clip, check_network_options
 from .normalizer import Normalizer, ObservationStats
-from .options import ConfigError, Option
-from .registry import TaskSpec, register_resolver
-from .task import EvalResult, Task
 
-__all__ = ["INVALID_FITNESS", "POLICY_OPTIONS", "PolicyTask", "parse_env_value", "register",
-           "resolve_gymnasium_id", "validate_policy"]
+__all__ = ["INVALID_FITNESS", "POLICY_OPTIONS", "PolicyTask", "gymnasium_task_spec",
+           "parse_env_value", "resolve_gymnasium_id", "validate_policy"]
 
 #: Fitness of a job in which an observation or a reward was not finite.
 INVALID_FITNESS = -1e10
@@ -59,38 +59,16 @@ NAMESPACE = "evorobotpy3"
 #: Word mixed into the episode seed for the action-noise generator.
 _NOISE_STREAM = 1
 
-_BIN = (0, 1)
+_NETWORK = {o.name: o for o in NETWORK_OPTIONS}
+#: The ``[POLICY]`` schema: how many robots, the rollout, and the network (declared in net.py).
 POLICY_OPTIONS: tuple[Option, ...] = (
-    Option("nrobots", int, 1, "number of robots controlled by copies of the network",
-           low=1, high=100000),
-    Option("heterogeneous", int, 0, "1 = one parameter block per robot (ignored for 1 robot)",
-           choices=_BIN),
+    _NETWORK["nrobots"],
+    _NETWORK["heterogeneous"],
     Option("episodes", int, 1, "evaluation episodes per candidate", low=1),
     Option("pepisodes", int, 1, "post-evaluation episodes of the generation's best "
            "(0 = none)", low=0),
     Option("maxsteps", int, 1000, "maximum steps per episode", low=1),
-    Option("nhiddens", int, 50, "hidden units per layer (0 = perceptron)", low=0, high=100000),
-    Option("nlayers", int, 1, "hidden layers (feed-forward only)", low=1, high=100),
-    Option("bias", int, 0, "1 = hidden and output neurons have biases", choices=_BIN),
-    Option("out_type", int, 2, "output activation: 1 logistic, 2 tanh, 3 linear, 4 binary",
-           choices=(1, 2, 3, 4)),
-    Option("architecture", int, 0, "0 feed-forward, 1 recurrent, 2 fully recurrent, 3 LSTM",
-           choices=(0, 1, 2, 3)),
-    Option("afunction", int, 2, "hidden activation: 1 logistic, 2 tanh, 3 linear, 4 binary",
-           choices=(1, 2, 3, 4)),
-    Option("winit", int, 0, "weight initialisation: 0 Xavier, 1 normc, 2 uniform",
-           choices=(0, 1, 2)),
-    Option("wrange", float, 1.0, "half-range of the uniform initialisation (winit = 2)",
-           low=0.0, low_open=True),
-    Option("action_noise", int, 0, "action noise: 0 none, 1 Gaussian fixed std, "
-           "2 Gaussian evolved log-std", choices=(0, 1, 2)),
-    Option("action_noise_range", float, 0.01, "std of the action noise for action_noise = 1",
-           low=0.0),
-    Option("normalize", int, 0, "1 = running observation normalisation (data from "
-           "post-evaluation)", choices=_BIN),
-    Option("clip", int, 0, "1 = clip the (normalised) inputs to [-5, 5]", choices=_BIN),
-    Option("nbins", int, 1, "outputs per actuator (1 = none, else arg-max over bins)",
-           low=1, high=20),
+    *(o for o in NETWORK_OPTIONS if o.name not in ("nrobots", "heterogeneous")),
 )
 _DEFAULTS = {o.name: o.default for o in POLICY_OPTIONS}
 
@@ -116,18 +94,7 @@ def validate_policy(opts: Mapping[str, Any]) -> dict[str, Any]:
             option.validate(full[name])
         except ConfigError as err:
             raise err.located(section="POLICY") from None
-    arch = full["architecture"]
-    if full["nlayers"] > 1 and arch != 0:
-        raise _policy_error(f"nlayers = {full['nlayers']} needs architecture = 0 "
-                            f"(a {ARCHITECTURES[arch]} network has one hidden layer)", "nlayers")
-    if full["nhiddens"] == 0 and arch in (1, 3):
-        raise _policy_error(f"architecture = {arch} ({ARCHITECTURES[arch]}) needs nhiddens > 0",
-                            "nhiddens")
-    if full["nhiddens"] == 0 and full["nlayers"] > 1:
-        raise _policy_error("nlayers > 1 needs nhiddens > 0", "nlayers")
-    if full["nbins"] > 1 and full["action_noise"] == 2:
-        raise _policy_error("action_noise = 2 (evolved std) cannot be combined with nbins > 1",
-                            "action_noise")
+    check_network_options({k: v for k, v in full.items() if k in _NETWORK})
     if full["normalize"] == 1 and full["pepisodes"] == 0:
         raise _policy_error("normalize = 1 needs pepisodes > 0 (statistics are collected in "
                             "post-evaluation episodes)", "normalize")
@@ -153,8 +120,6 @@ def parse_env_value(value: Any) -> Any:
 
 
 def _make_env(env_id: str, env_kwargs: Mapping[str, Any], render_mode: str | None = None):
-    import gymnasium
-
     kwargs = dict(env_kwargs)
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
@@ -172,8 +137,6 @@ class PolicyTask(Task):
 
     def __init__(self, env_id: str, env_opts: Mapping[str, Any],
                  policy_opts: Mapping[str, Any]) -> None:
-        import gymnasium
-
         self.env_id = env_id
         self.opts = validate_policy(policy_opts)
         self.env_kwargs = {k: parse_env_value(v) for k, v in env_opts.items()}
@@ -338,8 +301,6 @@ class PolicyTask(Task):
         path = Path(path)
         if path.suffix.lower() not in (".mp4", ".gif"):
             raise ValueError(f"video file must end in .mp4 or .gif, got '{path.name}'")
-        import gymnasium
-
         params = self._params_of(genome)
         env = _make_env(self.env_id, self.env_kwargs, render_mode="rgb_array")
         try:
@@ -365,8 +326,6 @@ class PolicyTask(Task):
         if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
             raise RuntimeError("no display: set DISPLAY for the GUI, or write a video "
                                "(--video run.mp4) instead")
-        import gymnasium
-
         params = self._params_of(genome)
         env = _make_env(self.env_id, self.env_kwargs, render_mode="human")
         try:
@@ -392,8 +351,6 @@ def resolve_gymnasium_id(name: str) -> str | None:
     Our own namespace comes first, so ``HalfCheetahBulletEnv-v0`` means our environment even
     when another package registered an id of the same bare name.
     """
-    import gymnasium
-
     candidates = (name,) if "/" in name else (f"{NAMESPACE}/{name}", name)
     for candidate in candidates:
         try:
@@ -409,7 +366,8 @@ def _build_task(env_id: str, _name: str, env_opts: Mapping[str, Any],
     return PolicyTask(env_id, env_opts, policy_opts)
 
 
-def _resolve(name: str) -> TaskSpec | None:
+def gymnasium_task_spec(name: str) -> TaskSpec | None:
+    """The TaskSpec of a Gymnasium id (see :func:`resolve_gymnasium_id`), or None."""
     env_id = resolve_gymnasium_id(name)
     if env_id is None:
         return None
@@ -419,7 +377,3 @@ def _resolve(name: str) -> TaskSpec | None:
                     doc=f"Gymnasium environment {env_id} controlled by an evorobotpy network",
                     free_env_options=True)
 
-
-def register() -> None:
-    """Let every Gymnasium id be used as ``environment = …`` (idempotent)."""
-    register_resolver(_resolve)

@@ -89,9 +89,11 @@ from typing import Any
 
 import numpy as np
 
+from ..options import ConfigError, Option
 from .normalizer import Normalizer
 
-__all__ = ["ACTIVATIONS", "ARCHITECTURES", "CLIP_VALUE", "Block", "Network", "WINITS"]
+__all__ = ["ACTIVATIONS", "ARCHITECTURES", "CLIP_VALUE", "NETWORK_OPTIONS", "Block", "Network",
+           "WINITS", "check_network_options"]
 
 ARCHITECTURES = {0: "feed-forward", 1: "recurrent", 2: "fully recurrent", 3: "LSTM"}
 ACTIVATIONS = {1: "logistic", 2: "tanh", 3: "linear", 4: "binary"}
@@ -106,6 +108,70 @@ NORMC_LINEAR_OUTPUT = 0.01
 _LSTM_GATES = 4
 #: Action noise is drawn for this many steps at a time (one generator call per chunk).
 NOISE_CHUNK = 100
+
+
+_BIN = (0, 1)
+
+#: The ``[POLICY]`` options that shape a network: declared once, here, with their ranges.
+NETWORK_OPTIONS: tuple[Option, ...] = (
+    Option("nrobots", int, 1, "number of robots controlled by copies of the network",
+           low=1, high=100000),
+    Option("heterogeneous", int, 0, "1 = one parameter block per robot (ignored for 1 robot)",
+           choices=_BIN),
+    Option("nhiddens", int, 50, "hidden units per layer (0 = perceptron)", low=0, high=100000),
+    Option("nlayers", int, 1, "hidden layers (feed-forward only)", low=1, high=100),
+    Option("bias", int, 0, "1 = hidden and output neurons have biases", choices=_BIN),
+    Option("out_type", int, 2, "output activation: 1 logistic, 2 tanh, 3 linear, 4 binary",
+           choices=tuple(ACTIVATIONS)),
+    Option("architecture", int, 0, "0 feed-forward, 1 recurrent, 2 fully recurrent, 3 LSTM",
+           choices=tuple(ARCHITECTURES)),
+    Option("afunction", int, 2, "hidden activation: 1 logistic, 2 tanh, 3 linear, 4 binary",
+           choices=tuple(ACTIVATIONS)),
+    Option("winit", int, 0, "weight initialisation: 0 Xavier, 1 normc, 2 uniform",
+           choices=tuple(WINITS)),
+    Option("wrange", float, 1.0, "half-range of the uniform initialisation (winit = 2)",
+           low=0.0, low_open=True),
+    Option("action_noise", int, 0, "action noise: 0 none, 1 Gaussian fixed std, "
+           "2 Gaussian evolved log-std", choices=tuple(NOISES)),
+    Option("action_noise_range", float, 0.01, "std of the action noise for action_noise = 1",
+           low=0.0),
+    Option("normalize", int, 0, "1 = running observation normalisation (data from "
+           "post-evaluation)", choices=_BIN),
+    Option("clip", int, 0, "1 = clip the (normalised) inputs to [-5, 5]", choices=_BIN),
+    Option("nbins", int, 1, "outputs per actuator (1 = none, else arg-max over bins)",
+           low=1, high=20),
+)
+
+
+def check_network_options(values: Mapping[str, Any]) -> None:
+    """Check network option values and their combinations.
+
+    ``values`` maps names of :data:`NETWORK_OPTIONS` to values (missing ones are not
+    checked alone; combinations use the defaults).  Raises ConfigError (section POLICY)
+    naming the option at fault.
+    """
+    declared = {o.name: o for o in NETWORK_OPTIONS}
+    full = {name: o.default for name, o in declared.items()}
+    for name, value in values.items():
+        try:
+            declared[name].validate(value)
+        except ConfigError as err:
+            raise err.located(section="POLICY") from None
+        full[name] = value
+
+    def refuse(option: str, message: str) -> None:
+        raise ConfigError(message, section="POLICY", option=option)
+
+    arch = full["architecture"]
+    if full["nlayers"] > 1 and arch != 0:
+        refuse("nlayers", f"nlayers = {full['nlayers']} needs architecture = 0 "
+               f"(a {ARCHITECTURES[arch]} network has one hidden layer)")
+    if full["nhiddens"] == 0 and arch in (1, 3):
+        refuse("nhiddens", f"architecture = {arch} ({ARCHITECTURES[arch]}) needs nhiddens > 0")
+    if full["nhiddens"] == 0 and full["nlayers"] > 1:
+        refuse("nlayers", "nlayers > 1 needs nhiddens > 0")
+    if full["nbins"] > 1 and full["action_noise"] == 2:
+        refuse("action_noise", "action_noise = 2 (evolved std) cannot be combined with nbins > 1")
 
 
 @dataclass(frozen=True)
@@ -185,9 +251,14 @@ class Network:
                  action_noise_range: float = 0.01, normalize: int = 0, clip: int = 0,
                  nbins: int = 1, nrobots: int = 1, heterogeneous: int = 0,
                  normalizer: Normalizer | None = None) -> None:
-        self._check(ninputs, noutputs, nhiddens, nlayers, bias, out_type, architecture,
-                    afunction, winit, wrange, action_noise, action_noise_range, normalize,
-                    clip, nbins, nrobots, heterogeneous)
+        if ninputs < 1 or noutputs < 1:
+            raise ValueError("ninputs and noutputs must be >= 1")
+        check_network_options(dict(
+            nhiddens=nhiddens, nlayers=nlayers, bias=bias, out_type=out_type,
+            architecture=architecture, afunction=afunction, winit=winit, wrange=wrange,
+            action_noise=action_noise, action_noise_range=action_noise_range,
+            normalize=normalize, clip=clip, nbins=nbins, nrobots=nrobots,
+            heterogeneous=heterogeneous))
         self.ninputs = int(ninputs)
         self.noutputs = int(noutputs)            # actuators
         self.nbins = int(nbins)
@@ -235,41 +306,8 @@ class Network:
     def from_options(cls, ninputs: int, noutputs: int, opts: Mapping[str, Any],
                      normalizer: Normalizer | None = None) -> Network:
         """Build from [POLICY] option values (missing keys take the constructor defaults)."""
-        keys = ("nhiddens", "nlayers", "bias", "out_type", "architecture", "afunction",
-                "winit", "wrange", "action_noise", "action_noise_range", "normalize", "clip",
-                "nbins", "nrobots", "heterogeneous")
-        kwargs = {k: opts[k] for k in keys if k in opts}
+        kwargs = {o.name: opts[o.name] for o in NETWORK_OPTIONS if o.name in opts}
         return cls(ninputs, noutputs, normalizer=normalizer, **kwargs)
-
-    @staticmethod
-    def _check(ninputs: int, noutputs: int, nhiddens: int, nlayers: int, bias: int,
-               out_type: int, architecture: int, afunction: int, winit: int, wrange: float,
-               action_noise: int, action_noise_range: float, normalize: int, clip: int,
-               nbins: int, nrobots: int, heterogeneous: int) -> None:
-        def need(cond: bool, message: str) -> None:
-            if not cond:
-                raise ValueError(message)
-
-        need(ninputs >= 1 and noutputs >= 1, "ninputs and noutputs must be >= 1")
-        need(nhiddens >= 0, "nhiddens must be >= 0")
-        need(nlayers >= 1, "nlayers must be >= 1")
-        need(architecture in ARCHITECTURES, f"architecture must be one of {list(ARCHITECTURES)}")
-        need(afunction in ACTIVATIONS and out_type in ACTIVATIONS,
-             f"afunction and out_type must be one of {list(ACTIVATIONS)}")
-        need(winit in WINITS, f"winit must be one of {list(WINITS)}")
-        need(action_noise in NOISES, f"action_noise must be one of {list(NOISES)}")
-        need(bias in (0, 1) and normalize in (0, 1) and clip in (0, 1)
-             and heterogeneous in (0, 1), "bias, normalize, clip, heterogeneous must be 0 or 1")
-        need(1 <= nbins <= 20, "nbins must be in [1, 20]")
-        need(nrobots >= 1, "nrobots must be >= 1")
-        need(wrange > 0 and action_noise_range >= 0,
-             "wrange must be > 0 and action_noise_range >= 0")
-        need(architecture == 0 or nlayers == 1,
-             "only feed-forward networks (architecture 0) can have nlayers > 1")
-        need(architecture in (0, 2) or nhiddens > 0,
-             f"architecture {architecture} needs nhiddens > 0")
-        need(nhiddens > 0 or nlayers == 1, "nlayers > 1 needs nhiddens > 0")
-        need(not (nbins > 1 and action_noise == 2), "action_noise = 2 cannot be used with bins")
 
     def _build_layout(self) -> tuple[list[Block], list[_Stage]]:
         """The connection blocks (parameter layout) and the forward stages."""
@@ -379,10 +417,6 @@ class Network:
         self._build_plan()
         if self.action_noise == 2 and self._noise_pos < NOISE_CHUNK:   # rescale a live chunk
             np.multiply(self._noise_raw, self._noise_scale, out=self._noise_scaled)
-
-    def get_params(self) -> np.ndarray:
-        """A copy of the current parameter vector."""
-        return self._params.ravel().copy()
 
     def _install_params(self) -> None:
         """Build the per-stage weight matrices (views or small copies) from ``_params``."""

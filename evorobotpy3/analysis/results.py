@@ -1,8 +1,8 @@
 """Reading finished runs back from disk, for the statistics, tables and figures.
 
 A *variant folder* (e.g. ``results/hopper/CMA-ES_s/``) holds the files of every seed of
-one algorithm variant: ``runS<seed>.json`` (summary), ``statS<seed>.npy`` (one row of
-6 numbers per generation), ``bestgS<seed>.npy`` (best post-evaluated genome, then the
+one algorithm variant: ``runS<seed>.json`` (summary), ``statS<seed>.npy`` (one stat row per
+generation, :mod:`evorobotpy3.statrow`), ``bestgS<seed>.npy`` (best post-evaluated genome, then the
 normalisation vectors) and ``S<seed>.fit``.  A *task folder* holds variant folders.
 This module turns such folders into plain records; it computes nothing statistical.
 """
@@ -18,43 +18,23 @@ from pathlib import Path
 
 import numpy as np
 
-from .evoalgo import PAPER_ES
+from ..statrow import as_rows
+from ..variants import base_of, family_of
 
-__all__ = [
-    "ResultsError",
-    "Run",
-    "Variant",
-    "Task",
-    "Metric",
-    "STAT_COLUMNS",
-    "base_of",
-    "family_of",
-    "load_stat",
-    "read_fit_line",
-    "load_variant",
-    "load_tasks",
-    "choose_metric",
-]
-
-STAT_COLUMNS = 6
-"""Numbers per generation in ``statS<seed>.npy``: steps, bestfit, bestgfit, then three more."""
-
-STEPS, BESTFIT, BESTGFIT = 0, 1, 2
+__all__ = ["FITNESS", "ROSENBROCK", "Metric", "ResultsError", "RunRecord", "TaskResults",
+           "VariantResults", "choose_metric", "is_variant_folder", "load_stat", "load_tasks",
+           "load_variant", "read_fit_line"]
 
 _RUN_JSON = re.compile(r"^runS(-?\d+)\.json$")
 _FIT_FILE = re.compile(r"^S(-?\d+)\.fit$")
 _STAT_FILE = re.compile(r"^statS(-?\d+)\.npy$")
-
-FAMILIES = PAPER_ES
-"""The ES families of the paper; any other base algorithm belongs to the family 'others'."""
-
 
 class ResultsError(ValueError):
     """A result folder or run file that cannot be read; the message names the path."""
 
 
 @dataclass(frozen=True)
-class Run:
+class RunRecord:
     """One replication: what its ``runS<seed>.json`` says plus what the numpy files hold."""
 
     seed: int
@@ -73,18 +53,18 @@ class Run:
     """Mean |w| of the first ``nparams`` values of ``bestgS``; ``None`` if that file is missing."""
 
     def stat(self) -> np.ndarray:
-        """The run's ``statS`` rows as an (generations, 6) array."""
+        """The run's ``statS`` rows as a (generations, STAT_WIDTH) array."""
         return load_stat(self.folder / f"statS{self.seed}.npy")
 
 
 @dataclass
-class Variant:
+class VariantResults:
     """All runs of one variant folder; unfinished runs are kept apart, not analysed."""
 
     label: str
     folder: Path
-    runs: list[Run]
-    unfinished: list[Run] = field(default_factory=list)
+    runs: list[RunRecord]
+    unfinished: list[RunRecord] = field(default_factory=list)
 
     @property
     def base(self) -> str:
@@ -96,14 +76,14 @@ class Variant:
 
 
 @dataclass
-class Task:
+class TaskResults:
     """The variants of one task (one column of the paper's tables), sorted by label."""
 
     name: str
     folder: Path
-    variants: list[Variant]
+    variants: list[VariantResults]
 
-    def variant(self, label: str) -> Variant | None:
+    def variant(self, label: str) -> VariantResults | None:
         return next((v for v in self.variants if v.label == label), None)
 
 
@@ -121,7 +101,7 @@ class Metric:
     lower_is_better: bool = False
     log_scale: bool = False
 
-    def performance(self, run: Run) -> float:
+    def performance(self, run: RunRecord) -> float:
         return self.sign * run.bestgfit
 
 
@@ -129,27 +109,16 @@ FITNESS = Metric("F")
 ROSENBROCK = Metric("F_rosen", sign=-1.0, lower_is_better=True, log_scale=True)
 
 
-def base_of(label: str) -> str:
-    """The base ES of a variant label: 'CMA-ES_swd' → 'CMA-ES'; a base is its own base."""
-    return label.split("_", 1)[0]
-
-
-def family_of(label: str) -> str:
-    """'CMA-ES', 'sNES' or 'xNES' for the paper's families, 'others' for anything else."""
-    base = base_of(label)
-    return base if base in FAMILIES else "others"
-
-
 def load_stat(path: Path) -> np.ndarray:
-    """Load a ``statS`` file (flat float64, 6 values per generation) as rows."""
+    """Load a ``statS`` file (flat float64, one stat row per generation) as rows."""
     try:
         flat = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as error:
         raise ResultsError(f"{path}: cannot read stat file ({error})") from error
-    flat = np.asarray(flat, dtype=float).ravel()
-    if flat.size % STAT_COLUMNS:
-        raise ResultsError(f"{path}: {flat.size} values is not a multiple of {STAT_COLUMNS}")
-    return flat.reshape(-1, STAT_COLUMNS)
+    try:
+        return as_rows(flat)
+    except ValueError as error:
+        raise ResultsError(f"{path}: {error}") from None
 
 
 def read_fit_line(path: Path) -> dict[str, float]:
@@ -194,7 +163,7 @@ def _number(record: dict, key: str, path: Path, default: float | None = None) ->
         raise ResultsError(f"{path}: '{key}' is not a number ({value!r})") from error
 
 
-def _read_run(path: Path, seed: int) -> Run:
+def _read_run(path: Path, seed: int) -> RunRecord:
     try:
         record = json.loads(path.read_text())
     except (OSError, ValueError) as error:
@@ -205,7 +174,7 @@ def _read_run(path: Path, seed: int) -> Run:
     nparams = int(_number(record, "nparams", path))
     finished = bool(record.get("finished", False))
     extras = record.get("extras") or {}
-    return Run(
+    return RunRecord(
         seed=int(record.get("seed", seed)),
         variant=str(record.get("variant") or folder.name),
         environment=str(record.get("environment", "")),
@@ -236,7 +205,7 @@ def is_variant_folder(folder: Path) -> bool:
     return folder.is_dir() and bool(_run_files(folder))
 
 
-def load_variant(folder: Path | str) -> Variant:
+def load_variant(folder: Path | str) -> VariantResults:
     """Read every ``runS<seed>.json`` of a variant folder (seeds in increasing order)."""
     folder = Path(folder)
     if not folder.is_dir():
@@ -250,14 +219,14 @@ def load_variant(folder: Path | str) -> Variant:
         raise ResultsError(f"{folder}: runs of several variants ({', '.join(labels)})")
     finished = [run for run in runs if run.finished]
     unfinished = [run for run in runs if not run.finished]
-    return Variant(label=labels[0], folder=folder, runs=finished, unfinished=unfinished)
+    return VariantResults(label=labels[0], folder=folder, runs=finished, unfinished=unfinished)
 
 
 def _variant_folders(folder: Path) -> list[Path]:
     return sorted(child for child in folder.iterdir() if is_variant_folder(child))
 
 
-def load_tasks(folders: Iterable[Path | str]) -> list[Task]:
+def load_tasks(folders: Iterable[Path | str]) -> list[TaskResults]:
     """Group variant folders into tasks.
 
     Each argument is a variant folder (its task is its parent folder) or a task folder
@@ -283,14 +252,14 @@ def load_tasks(folders: Iterable[Path | str]) -> list[Task]:
                 grouped[task_folder].append(member)
     tasks = []
     for task_folder, members in grouped.items():
-        variants: dict[str, Variant] = {}
+        variants: dict[str, VariantResults] = {}
         for member in members:
             variant = load_variant(member)
             if variant.label in variants:
                 raise ResultsError(f"{member}: variant '{variant.label}' also in "
                                    f"{variants[variant.label].folder}")
             variants[variant.label] = variant
-        tasks.append(Task(task_folder.name, task_folder,
+        tasks.append(TaskResults(task_folder.name, task_folder,
                           [variants[label] for label in sorted(variants)]))
     names = [task.name for task in tasks]
     duplicated = sorted({name for name in names if names.count(name) > 1})
@@ -299,7 +268,7 @@ def load_tasks(folders: Iterable[Path | str]) -> list[Task]:
     return sorted(tasks, key=lambda task: task.name)
 
 
-def choose_metric(task: Task, requested: str = "auto") -> Metric:
+def choose_metric(task: TaskResults, requested: str = "auto") -> Metric:
     """The performance measure of a task.
 
     'auto' picks F_rosen (−fitness, lower is better, log axis) when every finished run
@@ -311,7 +280,7 @@ def choose_metric(task: Task, requested: str = "auto") -> Metric:
         return ROSENBROCK
     if requested != "auto":
         raise ResultsError(f"unknown performance measure '{requested}'")
-    runs: Sequence[Run] = [run for variant in task.variants for run in variant.runs]
+    runs: Sequence[RunRecord] = [run for variant in task.variants for run in variant.runs]
     if runs and all("frosen" in run.extras for run in runs):
         return ROSENBROCK
     return FITNESS

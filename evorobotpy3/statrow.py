@@ -1,0 +1,42 @@
+"""The stat row, written once: the numbers recorded per generation in ``statS<seed>.npy``.
+
+``statS<seed>.npy`` is a flat float64 array, :data:`STAT_WIDTH` numbers per generation in the
+order of :data:`STAT_COLUMNS` (evorobotpy's layout).  The generation loop builds the rows,
+the run files store them, the progress line and ``S<seed>.fit`` print them, and the analysis
+(``compare.py``, ``plotstat.py``) reads them, all through these names.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["AVGFIT", "BESTFIT", "BESTGFIT", "BESTSAM", "STAT_COLUMNS", "STAT_MEANINGS",
+           "STAT_WIDTH", "STEPS", "WEIGHTSIZE", "as_rows"]
+
+#: Column names, in file order.
+STAT_COLUMNS: tuple[str, ...] = ("steps", "bestfit", "bestgfit", "bestsam", "avgfit",
+                                 "weightsize")
+
+#: What each column holds.
+STAT_MEANINGS: dict[str, str] = {
+    "steps": "environment steps used so far (every episode, post-evaluation included)",
+    "bestfit": "best fitness of any candidate so far",
+    "bestgfit": "best post-evaluated fitness so far (the fitness of bestgS)",
+    "bestsam": "best fitness among this generation's candidates",
+    "avgfit": "mean fitness of this generation's valid candidates",
+    "weightsize": "mean |θ| of the strategy's centre (the paper's |w|)",
+}
+
+STAT_WIDTH = len(STAT_COLUMNS)
+STEPS, BESTFIT, BESTGFIT, BESTSAM, AVGFIT, WEIGHTSIZE = range(STAT_WIDTH)
+
+
+def as_rows(values: np.ndarray) -> np.ndarray:
+    """Flat stat values (or rows) as a float64 array of shape (generations, STAT_WIDTH).
+
+    Raises ValueError when the count is not a multiple of :data:`STAT_WIDTH`.
+    """
+    flat = np.asarray(values, dtype=np.float64).ravel()
+    if flat.size % STAT_WIDTH:
+        raise ValueError(f"{flat.size} values is not a multiple of {STAT_WIDTH}")
+    return flat.reshape(-1, STAT_WIDTH)
