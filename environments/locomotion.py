@@ -15,7 +15,8 @@ Four environments, registered by :func:`register` under the ``evorobotpy3`` name
 All four share one physics world, identical to the roboschool-derived ``pybullet_envs`` code
 (checked against pybullet-envs-gymnasium by ``tests/test_locomotion.py``): gravity 9.8,
 one ``stepSimulation`` per step with ``fixedTimeStep = 0.0165`` and 4 substeps, 5 solver
-iterations, contact ERP 0.9, ``plane_stadium.sdf`` + ``mjcf/half_cheetah.xml`` or ``mjcf/hopper.xml``, torques
+iterations, contact ERP 0.9, ``plane_stadium.sdf`` + ``mjcf/half_cheetah.xml`` or
+``mjcf/hopper.xml``, torques
 ``power * coefficient * clip(a, -1, 1)``, reset noise U(-0.1, 0.1) rad on the actuated joints
 drawn from the env's ``np_random``.  Observation (26 or 15 float32 values, clipped to ±5):
 ``[z - z_init, sin(angle_to_target), cos(angle_to_target), 0.3 vx, 0.3 vy, 0.3 vz, roll, pitch,
