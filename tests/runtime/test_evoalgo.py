@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import run_script
+from helpers import BIN, run_script
 
 from evorobotpy3 import seeds
 from evorobotpy3.config import load_experiment
@@ -237,7 +237,6 @@ def test_sigterm_stops_cleanly_and_resume_completes_identically(tmp_path):
     import sys
     import time
 
-    from conftest import BIN
 
     ini = _ini(tmp_path, budget=0.08)
     full = tmp_path / "full"

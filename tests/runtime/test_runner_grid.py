@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import run_script
+from helpers import run_script
 
 from evorobotpy3.config import load_experiment
 from evorobotpy3.options import ConfigError

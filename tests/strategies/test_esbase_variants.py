@@ -286,9 +286,8 @@ def test_bad_settings_exit_2_with_one_line(tmp_path, algo, line, option):
     """Through bin/es.py: the config error path prints one line and exits with code 2."""
     import subprocess
     import sys
-    from pathlib import Path
 
-    repo = Path(__file__).resolve().parent.parent
+    from helpers import ROOT as repo
     ini = tmp_path / "bad.ini"
     ini.write_text(f"[EXP]\nenvironment = rosenbrock\nalgo = {algo}\n\n[ALGO]\nmaxmsteps = 1\n"
                    f"{line}\n\n[ENV]\nd = 50\n")

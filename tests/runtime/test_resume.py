@@ -24,14 +24,12 @@ from pathlib import Path
 import numpy as np
 import paralleltasks as pt
 import pytest
-from conftest import BIN, ROOT
+from helpers import BIN, ROOT, TESTS
 from threadpoolctl import threadpool_limits
 
 from evorobotpy3.config import load_experiment
 from evorobotpy3.runtime import runfiles, runner
 from evorobotpy3.runtime.evoalgo import CHECKPOINT_FORMAT
-
-TESTS = Path(__file__).resolve().parent
 
 #: Runs es.py's main() with the test task registered (it lives in tests/).
 DRIVER = (f"import sys; sys.path[:0] = [{str(TESTS)!r}, {str(BIN)!r}]; "

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import paralleltasks as pt
 import pytest
+from helpers import ROOT
 
 from evorobotpy3 import seeds
 from evorobotpy3.config import load_experiment
@@ -19,8 +20,6 @@ from evorobotpy3.runtime import runfiles, runner
 from evorobotpy3.runtime.evaluation import EvaluationError, SerialEvaluator
 from evorobotpy3.runtime.evaluators import create_evaluator
 from evorobotpy3.runtime.workers import ProcessEvaluator
-
-ROOT = Path(__file__).resolve().parent.parent
 
 
 def _run(exp, folder: Path, evaluator=None, seed: int = 1) -> dict[str, bytes]:

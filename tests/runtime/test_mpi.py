@@ -23,10 +23,11 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT), str(Path(__file__).resolve().parent)]
+_TESTS = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(_TESTS.parent), str(_TESTS)]  # also when mpiexec runs this file
 
 import paralleltasks as pt  # noqa: E402
+from helpers import ROOT  # noqa: E402
 
 import environments  # noqa: E402,F401  (registers the tasks)
 from evorobotpy3 import seeds  # noqa: E402

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest import ROOT, run_script
+from helpers import ROOT, run_script
 
 STUDIES = {
     "rosenbrock": ("docs/results/rosenbrock/runs/rosenbrock", ["--test", "mann-whitney"]),

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import BIN, ROOT, run_script
+from helpers import BIN, CORPUS, run_script
 
 from evorobotpy3.config import load_experiment
 from evorobotpy3.options import Option
@@ -26,7 +26,6 @@ from evorobotpy3.runtime.evaluation import SerialEvaluator
 from evorobotpy3.runtime.evoalgo import Run
 from evorobotpy3.task import EvalResult, Task, TaskSpec
 
-CORPUS = ROOT / "tests" / "corpus"
 BASE = CORPUS / "base.ini"
 CASES: dict[str, list[str]] = json.loads((CORPUS / "cases.json").read_text())["cases"]
 

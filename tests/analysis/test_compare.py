@@ -6,16 +6,14 @@ import csv
 import importlib.util
 import io
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import ROOT, run_script
 
 from evorobotpy3.analysis import plots, results, stats, tables
 
-ROOT = Path(__file__).resolve().parent.parent
 COMPARE = ROOT / "bin" / "compare.py"
 PLOTSTAT = ROOT / "bin" / "plotstat.py"
 PLOTAVE = ROOT / "bin" / "plotave.py"
@@ -81,12 +79,6 @@ def hopper(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def hopper_analysis(hopper) -> tables.Analysis:
     return tables.analyse(results.load_tasks([hopper]))
-
-
-def run_script(script: Path, *args, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    """Run a bin/ script in a fresh interpreter (slow: use for cross-process checks only)."""
-    return subprocess.run([sys.executable, str(script), *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd, timeout=120)
 
 
 def script_main(script: Path):

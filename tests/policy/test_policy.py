@@ -8,7 +8,7 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 import pytest
-from conftest import run_script
+from helpers import ROOT, run_script
 
 from evorobotpy3 import seeds
 from evorobotpy3.options import ConfigError
@@ -23,9 +23,6 @@ from evorobotpy3.policy.policy import (
 )
 from evorobotpy3.registry import get_task_spec
 from evorobotpy3.task import Task
-
-REPO = Path(__file__).resolve().parents[1]
-
 
 # ---------------------------------------------------------------- toy environments
 
@@ -348,7 +345,7 @@ def test_resolver_maps_gymnasium_ids():
 def _ready_ini(tmp_path: Path, ini_name: str, overrides: dict[str, str]) -> Path:
     """A copy of environments/<ini_name> with some option values replaced."""
     lines = []
-    for line in (REPO / "environments" / ini_name).read_text().splitlines():
+    for line in (ROOT / "environments" / ini_name).read_text().splitlines():
         key = line.split("=")[0].strip()
         lines.append(f"{key} = {overrides[key]}" if key in overrides and "=" in line else line)
     ini = tmp_path / ini_name

@@ -3,10 +3,10 @@
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import ROOT
 
 pytest.importorskip("xdisc.core")
 
@@ -17,7 +17,6 @@ from evorobotpy3.config import load_experiment  # noqa: E402
 from evorobotpy3.options import ConfigError  # noqa: E402
 from evorobotpy3.policy.policy import PolicyTask  # noqa: E402
 
-ROOT = Path(__file__).resolve().parent.parent
 GYM_IDS = {"aggregation": "evorobotpy3/SwarmAggregation-v0",
            "foraging": "evorobotpy3/SwarmForaging-v0"}
 PAPER = dict(nrobots=10, episodes=20, pepisodes=20, maxsteps=1000, nhiddens=10, bias=1,
