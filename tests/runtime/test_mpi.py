@@ -3,10 +3,10 @@ algorithm and K, a failing job reported identically on every rank, rank 0 alone 
 and a SIGTERM that stops every rank after the same generation (no deadlock).
 
 The tests launch ``mpiexec`` as subprocesses (robust: a crash cannot take pytest down),
-so they run under plain ``pytest tests/test_mpi.py``; they skip when mpi4py or mpiexec is
+so they run under plain ``pytest tests/runtime/test_mpi.py``; they skip when mpi4py or mpiexec is
 missing.  Run as a script under mpiexec, this file is the driver of the identity runs::
 
-    mpiexec -n 2 python tests/test_mpi.py OUT_FOLDER
+    mpiexec -n 2 python tests/runtime/test_mpi.py OUT_FOLDER
 """
 
 from __future__ import annotations

@@ -1,0 +1,134 @@
+"""Every registered strategy keeps the same contract (what ``docs/api.md`` promises).
+
+Defaults from ``x0`` alone, unknown option keys refused by name, ask/tell shapes and the
+seed indices of mirrored pairs, an exact ``state_dict`` round trip, and determinism.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from evorobotpy3 import CMAES, SNES, XNES, ConfigError, HillClimber, OpenAIES
+from evorobotpy3.registry import get_strategy, strategy_names
+from evorobotpy3.strategies import BUILTIN_STRATEGIES
+
+D = 7
+NAMES = strategy_names()
+
+
+def sphere(x: np.ndarray) -> float:
+    return -float(np.sum((x - 0.5) ** 2))
+
+
+def make(name: str, **opts) -> object:
+    return get_strategy(name)(np.linspace(-1.0, 1.0, D), opts)
+
+
+def run(es, generations: int, seed: int = 3) -> list[np.ndarray]:
+    """Candidates of ``generations`` generations on the sphere, from rng (seed, gen)."""
+    asked = []
+    for gen in range(generations):
+        X = es.ask(np.random.default_rng([seed, gen]))
+        asked.append(X.copy())
+        es.tell(np.array([sphere(x) for x in X]))
+    return asked
+
+
+def test_every_builtin_strategy_is_registered_and_exported():
+    assert [cls.name for cls in BUILTIN_STRATEGIES] == NAMES[: len(BUILTIN_STRATEGIES)]
+    assert {CMAES, SNES, XNES, OpenAIES, HillClimber} == set(BUILTIN_STRATEGIES)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_built_from_x0_alone_with_documented_defaults(name):
+    cls = get_strategy(name)
+    es = cls(np.zeros(D))
+    assert es.opts == {o.name: o.default for o in cls.options}
+    assert es.d == D and np.array_equal(es.center.shape, (D,))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_unknown_option_is_named_with_the_accepted_ones(name):
+    cls = get_strategy(name)
+    with pytest.raises(ConfigError) as info:
+        cls(np.zeros(D), {"no_such_option": 1})
+    assert info.value.option == "no_such_option"
+    for option in cls.options:
+        assert option.name in str(info.value)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_out_of_range_option_is_refused(name):
+    cls = get_strategy(name)
+    first = next(o for o in cls.options if o.type in (int, float))
+    with pytest.raises(ConfigError) as info:
+        cls(np.zeros(D), {first.name: "not a number"})
+    assert info.value.option == first.name
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_ask_tell_shapes_and_seed_indices(name):
+    es = make(name)
+    k = type(es).evaluations_per_generation(D)
+    for gen in range(3):
+        X = es.ask(np.random.default_rng([1, gen]))
+        assert X.shape == (k, D) and X.dtype == np.float64
+        ids = es.seed_ids
+        assert ids.shape == (k,) and np.issubdtype(ids.dtype, np.integer)
+        # indices number the distinct episodes 0, 1, ...; a shared index is a pair
+        assert sorted(set(ids.tolist())) == list(range(len(set(ids.tolist()))))
+        with pytest.raises(ValueError):
+            es.tell(np.zeros(k + 1))
+        es.tell(np.array([sphere(x) for x in X]))
+
+
+@pytest.mark.parametrize("name, opts", [("CMA-ES", {"symmetric": 1}), ("sNES", {"symmetric": 1}),
+                                        ("xNES", {"symmetric": 1}), ("OpenAI-ES", {})])
+def test_mirrored_pairs_share_one_seed_index_and_mirror_the_step(name, opts):
+    es = make(name, **opts)
+    X = es.ask(np.random.default_rng(0))
+    ids = es.seed_ids
+    assert np.array_equal(ids[0::2], ids[1::2]) and len(set(ids.tolist())) == len(X) // 2
+    np.testing.assert_allclose(X[0::2] + X[1::2],
+                               np.broadcast_to(2 * es.center, X[0::2].shape), atol=1e-12)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_invalid_candidates_are_ranked_last(name):
+    es = make(name)
+    X = es.ask(np.random.default_rng(0))
+    fitness = np.array([sphere(x) for x in X])
+    fitness[0] = -np.inf
+    es.tell(fitness)
+    assert np.all(np.isfinite(es.center))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_state_dict_round_trip_is_exact(name):
+    es = make(name, **({"symmetric": 1} if name in ("CMA-ES", "sNES", "xNES") else {}))
+    run(es, 4)
+    state = es.state_dict()
+    assert all(isinstance(v, np.ndarray) for v in state.values())
+    twin = make(name, **({"symmetric": 1} if name in ("CMA-ES", "sNES", "xNES") else {}))
+    twin.load_state_dict(state)
+    for a, b in zip(run(es, 3, seed=9), run(twin, 3, seed=9), strict=True):
+        assert np.array_equal(a, b)
+    assert np.array_equal(es.center, twin.center)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_same_seeds_give_the_same_search(name):
+    first = run(make(name), 5)
+    second = run(make(name), 5)
+    assert all(np.array_equal(a, b) for a, b in zip(first, second, strict=True))
+    other = run(make(name), 5, seed=4)
+    assert not all(np.array_equal(a, b) for a, b in zip(first, other, strict=True))
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_the_search_improves_a_sphere(name):
+    es = make(name)
+    start = sphere(es.center)
+    run(es, 60)
+    assert sphere(es.center) > start
