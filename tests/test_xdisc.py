@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 xdisc = pytest.importorskip("xdisc.core")
-from xdisc import RADIUS, Simulator, irmodel  # noqa: E402
+from xdisc import RADIUS, Simulator  # noqa: E402
 
 R = RADIUS
 FAR = [4000.0, 4000.0, 0.0]          # a parking spot for robots a test does not need
@@ -135,45 +135,30 @@ def ir_robot(gap, bearing_deg):
     return obs[0, :8]
 
 
-TOL = 0.015   # calibration tolerance against facts/swarm.md §10 (the model achieves 0.012)
-
-WALL_PEAK = [0.925, 0.853, 0.784, 0.718, 0.655, 0.595, 0.538, 0.483, 0.432, 0.383, 0.338, 0.295,
-             0.255, 0.218, 0.184, 0.152, 0.124, 0.099, 0.076, 0.057, 0.040, 0.026, 0.015, 0.007,
-             0.002]
-ROBOT_PEAK = WALL_PEAK[:21] + [0.016, 0.002, 0.0, 0.0]
-
-
-def test_ir_peak_curves_match_the_figures():
-    bearings = np.arange(0.0, 360.0, 1.0)
-    for robot, figures, first in ((False, WALL_PEAK, 4.0), (True, ROBOT_PEAK, 0.0)):
-        for k, expected in enumerate(figures):
-            gap = first + 4 * k
-            peak = max(irmodel.gap_response(gap + irmodel.offset_penalty(bearings, u, robot),
-                                            robot).max() for u in range(8))
-            assert peak == pytest.approx(expected, abs=TOL), (robot, gap)
-
-
-def test_ir_dead_ahead_matches_the_figures():
-    wall = [0.925, 0.751, 0.595, 0.457, 0.338, 0.236, 0.152, 0.087, 0.040, 0.011]
-    robot = [0.674, 0.527, 0.398, 0.287, 0.194, 0.119, 0.062, 0.024, 0.004, 0.0]
-    for k in range(10):
-        w = ir_wall(4 + 10 * k, 0.0)
-        r = ir_robot(10 * k, 0.0)
-        assert w[3] == w[4] == pytest.approx(wall[k], abs=TOL)
-        assert r[3] == pytest.approx(r[4], abs=1e-12)
-        assert r[4] == pytest.approx(robot[k], abs=TOL)
-
-
-def test_ir_angular_profile_of_unit_4_matches_the_figures():
-    robot = {-10: 0.45, -20: 0.21, -30: 0.04, 0: 0.67, 10: 0.84, 20: 0.92, 30: 0.90, 40: 0.77,
-             50: 0.57, 60: 0.33, 70: 0.11, 80: 0.0}
-    for b, expected in robot.items():
-        assert ir_robot(0.0, b)[4] == pytest.approx(expected, abs=TOL), b
-    for b in range(-30, 91, 10):
-        assert ir_wall(4.0, b)[4] == pytest.approx(0.93, abs=TOL), b
-    assert ir_wall(4.0, -40)[4] == pytest.approx(0.38, abs=TOL)
-    assert ir_wall(4.0, 100)[4] == pytest.approx(0.08, abs=TOL)
-    assert ir_wall(4.0, 120)[4] == 0.0
+# the reference simulator's measured response (xdisc/calibration/; tests/test_xdisc_ir.py
+# holds xdisc against every scene of the scans): a few of its landmarks
+def test_ir_landmarks_of_the_measured_response():
+    # a wall dead ahead at 10 mm lights four units, at 0-4 mm the frontal pair reads 0.925
+    assert ir_wall(10.0, 0.0)[2:6] == pytest.approx([0.7803, 0.8186, 0.8186, 0.7803], abs=2e-3)
+    assert ir_wall(0.0, 0.0)[3] == pytest.approx(0.9253, abs=2e-3)
+    assert np.array_equal(ir_wall(0.0, 0.0), ir_wall(4.0, 0.0))     # clamped below 4 mm
+    assert ir_wall(10.0, 0.0)[[0, 1, 6, 7]].tolist() == [0.0] * 4
+    # a wall on the left lights units 4-7, one behind units 0, 1, 6, 7
+    assert ir_wall(0.0, 90.0)[4:] == pytest.approx([0.909, 0.925, 0.925, 0.909], abs=2e-3)
+    assert ir_wall(0.0, 90.0)[:4].tolist() == [0.0] * 4
+    assert np.count_nonzero(ir_wall(0.0, 180.0)[[0, 1, 6, 7]]) == 4
+    # unit 4's wall lobe: flat top from -42.5 to +90 degrees, steep edges
+    for b in (-42.5, -20.0, 0.0, 45.0, 90.0):
+        assert ir_wall(0.0, b)[4] > 0.90, b
+    assert ir_wall(0.0, -50.0)[4] == pytest.approx(0.383, abs=0.01)
+    assert ir_wall(0.0, 100.0)[4] == pytest.approx(0.081, abs=0.01)
+    assert ir_wall(0.0, -60.0)[4] == ir_wall(0.0, 105.0)[4] == 0.0
+    # a robot: a rounded bump on each unit, about what a wall reads 4 mm farther
+    assert ir_robot(10.0, 0.0)[3:5] == pytest.approx([0.5271, 0.5271], abs=2e-3)
+    assert ir_robot(0.0, 22.5)[4] == pytest.approx(0.9251, abs=2e-3)
+    assert ir_robot(40.0, 22.5)[4] == pytest.approx(ir_wall(44.0, 22.5)[4], abs=2e-3)
+    assert ir_robot(0.0, -40.0)[4] == ir_robot(0.0, 85.0)[4] == 0.0
+    assert ir_robot(92.5, 22.5).sum() == 0.0 < ir_robot(88.0, 22.5)[4]
 
 
 def test_ir_is_monotone_in_distance_and_zero_out_of_range():
@@ -186,13 +171,16 @@ def test_ir_is_monotone_in_distance_and_zero_out_of_range():
 
 
 def test_ir_is_left_right_symmetric():
+    # robots exactly, as in the reference; walls as little as in the reference, whose wall
+    # response is mirror-symmetric only to 0.033 (e.g. unit 4 reads a wall at its centre a
+    # little more than unit 3 does at its own)
     mirror = [7, 6, 5, 4, 3, 2, 1, 0]     # unit u is centred at 22.5 + 45 (u - 4) degrees
     for bearing in (5.0, 22.5, 37.0, 70.0, 95.0, 140.0, 175.0):
         for gap in (0.0, 15.0, 40.0):
             left, right = ir_robot(gap, bearing), ir_robot(gap, -bearing)
             assert left == pytest.approx(right[mirror], abs=1e-9)
             left, right = ir_wall(gap + 4, bearing), ir_wall(gap + 4, -bearing)
-            assert left == pytest.approx(right[mirror], abs=1e-9)
+            assert left == pytest.approx(right[mirror], abs=0.034)
 
 
 def test_ir_adds_up_and_clips_to_one():
@@ -414,7 +402,8 @@ def test_reset_and_evaluate_are_deterministic_and_independent():
 
 
 def test_evaluate_equals_stepping_with_a_numpy_reference_network():
-    """The fused C controller against a small numpy re-implementation of facts §7."""
+    """The fused C controller against a small numpy re-implementation of the reference's
+    fully recurrent network (biases first, then one row of weights per neuron)."""
     s = Simulator("aggregation", nrobots=10, maxsteps=60)
     ni, nh, no = 14, 10, 4
     params = np.random.default_rng(2).standard_normal(406) * 0.3

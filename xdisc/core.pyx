@@ -19,6 +19,7 @@ from xdisc.fastmath cimport (
 from xdisc.network cimport (
     NET_FEEDFORWARD, NET_FULLY_RECURRENT, Net, net_activate, net_reset, net_step,
 )
+from xdisc.infrared cimport IR_UNITS, VIR, ir_accumulate
 from xdisc.camera cimport cam_trig, fmax as xd_fmax, fmin as xd_fmin
 from xdisc.sincos cimport sincos_n
 from xdisc.world cimport (
@@ -26,7 +27,7 @@ from xdisc.world cimport (
     BATTERY_FULL, World, aggregation_fitness, refresh_trig, sense_all, world_reset, world_step,
 )
 
-from xdisc.irmodel import build_tables
+from xdisc import irmodel
 
 cnp.import_array()
 
@@ -34,6 +35,15 @@ TASKS = {"aggregation": TASK_AGGREGATION, "foraging": TASK_FORAGING}
 NINPUTS = {"aggregation": 14, "foraging": 16}
 NOUTPUTS = 4
 RADIUS = ROBOT_RADIUS
+
+
+cdef int ir_lanes():
+    """Lanes of the IR units' kernel on this CPU: 8 (AVX-512F), 4 (AVX2) or 0 (scalar)."""
+    if not VIR:
+        return 0
+    if avx512_usable():
+        return 8
+    return 4 if avx2_usable() else 0
 
 
 cdef double* dptr(cnp.ndarray a):
@@ -107,7 +117,7 @@ cdef class Simulator:
                      "cam_s", "cam_beta", "cam_alpha", "cam_ux", "cam_uy", "cam_cpsi",
                      "cam_split"):
             b[name] = np.zeros(n * n)
-        b.update(build_tables())
+        b.update(irmodel.build_tables())
         self._buf = b
         self._actions = np.zeros((n, NOUTPUTS))
         self._vexp = vexp_usable()
@@ -178,17 +188,19 @@ cdef class Simulator:
         w.mv_c = dptr(b["mv_c"])
         w.mv_s = dptr(b["mv_s"])
         w.mv_turn = <signed char*>cnp.PyArray_DATA(b["mv_turn"])
-        w.ir.h_wall = dptr(b["h_wall"])
-        w.ir.h_robot = dptr(b["h_robot"])
-        w.ir.a_wall = dptr(b["a_wall"])
-        w.ir.a_robot = dptr(b["a_robot"])
-        w.ir.n_gap = b["a_wall"].shape[0]
-        w.ir.wide = avx512_usable()
-        from xdisc.irmodel import GAP_STEP
-        w.ir.inv_gap_step = 1.0 / GAP_STEP
-        # sensing ranges: the first gap from which the tables are zero for good
-        w.ir.wall_range = (int(np.nonzero(b["a_wall"])[0].max()) + 1) * GAP_STEP
-        w.ir.robot_range = (int(np.nonzero(b["a_robot"])[0].max()) + 1) * GAP_STEP
+        w.ir.lobe_wall = dptr(b["lobe_wall"])
+        w.ir.lobe_robot = dptr(b["lobe_robot"])
+        w.ir.taper_wall = dptr(b["taper_wall"])
+        w.ir.taper_robot = dptr(b["taper_robot"])
+        w.ir.n_taper_wall = b["taper_wall"].shape[0]
+        w.ir.n_taper_robot = b["taper_robot"].shape[0]
+        w.ir.inv_taper_step = 1.0 / irmodel.TAPER_STEP
+        w.ir.nodes_per_deg = 1.0 / irmodel.NODE_DEG
+        w.ir.floor_wall = irmodel.FLOOR["wall"]
+        w.ir.floor_robot = irmodel.FLOOR["robot"]
+        w.ir.wall_range = irmodel.sensing_range("wall")
+        w.ir.robot_range = irmodel.sensing_range("robot")
+        w.ir.lanes = ir_lanes()
         side = int(np.ceil(np.sqrt(n)))              # a tidy grid until the first reset
         for i in range(n):
             b["x"][i] = arena * ((i % side) + 0.5) / side
@@ -265,16 +277,17 @@ cdef class Simulator:
         """Whether the world's kernels run on lanes (bit-identical either way).
 
         The camera's trigonometry and the headings' sin/cos on 4 lanes (AVX2); the 8 IR
-        units' table lookups, the camera candidates' gathering and the robots' overlap test
-        on 8 lanes (AVX-512F); on where this CPU has them (checked at construction); can be
-        set to False (and back) to compare with the scalar kernels.
+        units on one 8-wide vector (AVX-512F, else AVX2); the camera candidates' gathering
+        and the robots' overlap test on 8 lanes (AVX-512F); on where this CPU has them
+        (checked at construction); can be set to False (and back) to compare with the
+        scalar kernels.
         """
-        return bool(self.w.vec or self.w.ir.wide or self.w.wide)
+        return bool(self.w.vec or self.w.ir.lanes or self.w.wide)
 
     @vector_sensing.setter
     def vector_sensing(self, value):
         self.w.vec = avx2_usable() if value else 0
-        self.w.ir.wide = avx512_usable() if value else 0
+        self.w.ir.lanes = ir_lanes() if value else 0
         self.w.wide = avx512_usable() if value else 0
 
     @property
@@ -346,6 +359,32 @@ cdef class Simulator:
 
     def set_carried(self, counts):
         self._buf["carried"][:] = np.asarray(counts, dtype=np.intc)
+
+    def ir_response(self, str kind, gaps, bearings, bint lanes):
+        """The IR units' kernel (infrared.pxd ``ir_accumulate``) on arrays, for tests.
+
+        One ``kind`` ("wall" or "robot") object per entry at ``gaps`` (mm) and ``bearings``
+        (radians, relative to the heading); returns (n, 8), each row summed from +0.0 and
+        not clipped.  ``lanes``: the lane kernel if this CPU has one, else the scalar loop.
+        """
+        if kind not in ("wall", "robot"):
+            raise ValueError(f"kind must be 'wall' or 'robot', got {kind!r}")
+        cdef cnp.ndarray g = flat64(gaps)
+        cdef cnp.ndarray bb = flat64(bearings)
+        if g.shape[0] != bb.shape[0]:
+            raise ValueError("gaps and bearings must have the same size")
+        out = np.zeros((g.shape[0], IR_UNITS))
+        cdef double* pg = dptr(g)
+        cdef double* pb = dptr(bb)
+        cdef double* po = dptr(out)
+        cdef int saved = self.w.ir.lanes
+        cdef bint robot = kind == "robot"
+        cdef Py_ssize_t k
+        self.w.ir.lanes = ir_lanes() if lanes else 0
+        for k in range(g.shape[0]):
+            ir_accumulate(&self.w.ir, robot, pg[k], pb[k], po + IR_UNITS * k)
+        self.w.ir.lanes = saved
+        return out
 
     def aggregation_fitness(self):
         """Eq. 6-7 for the current positions, averaged over robots."""

@@ -1,86 +1,96 @@
 # cython: language_level=3
-"""Infrared units: interpolation in the lookup tables built by :mod:`xdisc.irmodel`.
+"""Infrared units: the model of :mod:`xdisc.irmodel` evaluated from its tables.
 
-The response of unit ``u`` to one object at surface gap ``g`` and bearing ``b`` (relative to
-the heading) is ``A(g + h_u(b))``; both factors are tables, interpolated linearly (1 degree,
-0.25 mm).  Header-only: compiled into the simulator's extension.
+Unit ``u`` reads one object at surface gap ``g`` and bearing ``b`` (relative to the heading)
+as ``max(0, amp_u(b) - slope_u(b) * max(g, floor))^2 * taper(g)``: ``amp`` and ``slope`` per
+node of bearing (every 2 degrees), interpolated with the weight ``3t^2 - 2t^3``; ``taper``
+per 2 mm of gap, interpolated linearly.  All 8 units share the node and the weight, so a
+lookup reads two contiguous rows of the table and needs no branch per unit.  Header-only:
+compiled into the simulator's extension.
 """
 
 from libc.math cimport M_PI, floor
 
 cdef enum:
     IR_UNITS = 8
+    IR_NODES = 180          # nodes of bearing: a table has IR_NODES + 1 rows (the last = the first)
+    IR_ROW = 16             # a row: the 8 units' amp, then their slope
 
 cdef extern from *:
     """
-    #include <math.h>
-    /* The 8 units' table lookups of ir_accumulate on 8 lanes (AVX-512F): the same
-       operations per unit (mul, add, truncation to int, interpolation), selections instead
-       of branches; a unit that the scalar code skips or finds beyond the table adds +0.0,
-       which leaves its accumulator unchanged (the sums start at +0.0 and add non-negative
-       table values, so they are never -0.0).  Bit-identical to the scalar loop. */
+    /* The 8 units of ir_accumulate on lanes: the scalar loop's operations (mul, mul, add;
+       mul, sub; a selection for the max with 0; mul, mul, add) on GCC vectors, 8 wide for
+       AVX-512F, twice 4 wide for AVX2, so bit-identical to the scalar loop on either.  A unit whose line is <= 0 (or NaN) adds +0.0, which leaves
+       its accumulator unchanged (the sums start at +0.0 and add non-negative terms). */
     #if defined(__GNUC__) && defined(__x86_64__)
-    #include <immintrin.h>
+    #include <string.h>
     #define XD_VIR 1
-    __attribute__((target("avx512f")))
-    static void xd_ir_units8(const double *h0, const double *h1, const double *a, int n_gap,
-                             double step, double gap, double f, double end, double *acc) {
-        const __m512d H0 = _mm512_loadu_pd(h0), H1 = _mm512_loadu_pd(h1);
-        const __m512d endv = _mm512_set1_pd(end), one = _mm512_set1_pd(1.0);
-        const __mmask8 skip = _mm512_cmp_pd_mask(H0, endv, _CMP_GE_OQ)
-                              & _mm512_cmp_pd_mask(H1, endv, _CMP_GE_OQ);
-        const __m512d g = _mm512_add_pd(
-            _mm512_add_pd(_mm512_set1_pd(gap), _mm512_mul_pd(H0, _mm512_set1_pd(1.0 - f))),
-            _mm512_mul_pd(H1, _mm512_set1_pd(f)));
-        const __mmask8 le0 = _mm512_cmp_pd_mask(g, _mm512_setzero_pd(), _CMP_LE_OQ);
-        const __m512d pos = _mm512_mul_pd(g, _mm512_set1_pd(step));
-        const __mmask8 inside = _mm512_cmp_pd_mask(pos, _mm512_set1_pd((double)(n_gap - 1)),
-                                                   _CMP_LT_OQ);
-        const __mmask8 interp = inside & (__mmask8)~le0 & (__mmask8)~skip;
-        const __m256i i32 = _mm512_mask_cvttpd_epi32(_mm256_setzero_si256(), interp, pos);
-        const __m512d fi = _mm512_sub_pd(pos, _mm512_cvtepi32_pd(i32));
-        const __m512d a0 = _mm512_mask_i32gather_pd(_mm512_setzero_pd(), interp, i32, a, 8);
-        const __m512d a1 = _mm512_mask_i32gather_pd(_mm512_setzero_pd(), interp, i32, a + 1, 8);
-        __m512d v = _mm512_add_pd(_mm512_mul_pd(a0, _mm512_sub_pd(one, fi)),
-                                  _mm512_mul_pd(a1, fi));
-        v = _mm512_maskz_mov_pd(interp, v);
-        v = _mm512_mask_mov_pd(v, le0 & (__mmask8)~skip, _mm512_set1_pd(a[0]));
-        _mm512_storeu_pd(acc, _mm512_add_pd(_mm512_loadu_pd(acc), v));
+    typedef double xd_ir_v8d __attribute__((vector_size(64)));
+    typedef long long xd_ir_v8l __attribute__((vector_size(64)));
+    typedef double xd_ir_v4d __attribute__((vector_size(32)));
+    typedef long long xd_ir_v4l __attribute__((vector_size(32)));
+    /* units k .. k + W - 1 on one W-wide vector (types VD, VL) */
+    #define XD_IR_UNITS(NAME, TARGET, VD, VL, W) \
+    __attribute__((target(TARGET))) \
+    static void NAME(const double *row0, const double *row1, double r, double s, double g, \
+                     double tau, double *acc) { \
+        for (int k = 0; k < 8; k += W) { \
+            VD a0, a1, b0, b1, sum; \
+            memcpy(&a0, row0 + k, sizeof(VD)); memcpy(&b0, row0 + 8 + k, sizeof(VD)); \
+            memcpy(&a1, row1 + k, sizeof(VD)); memcpy(&b1, row1 + 8 + k, sizeof(VD)); \
+            memcpy(&sum, acc + k, sizeof(VD)); \
+            const VD amp = a0 * r + a1 * s; \
+            const VD slope = b0 * r + b1 * s; \
+            VD x = amp - slope * g; \
+            const VL lit = x > 0.0; \
+            x = (VD)((VL)x & lit); \
+            sum = sum + x * x * tau; \
+            memcpy(acc + k, &sum, sizeof(VD)); \
+        } \
+    }
+    XD_IR_UNITS(xd_ir_units8_avx512, "avx512f", xd_ir_v8d, xd_ir_v8l, 8)
+    XD_IR_UNITS(xd_ir_units8_avx2, "avx2", xd_ir_v4d, xd_ir_v4l, 4)
+    static void xd_ir_units8(int lanes, const double *row0, const double *row1, double r,
+                             double s, double g, double tau, double *acc) {
+        if (lanes == 8) xd_ir_units8_avx512(row0, row1, r, s, g, tau, acc);
+        else xd_ir_units8_avx2(row0, row1, r, s, g, tau, acc);
     }
     #else
     #define XD_VIR 0
-    static void xd_ir_units8(const double *h0, const double *h1, const double *a, int n_gap,
-                             double step, double gap, double f, double end, double *acc) {}
+    static void xd_ir_units8(int lanes, const double *row0, const double *row1, double r,
+                             double s, double g, double tau, double *acc) {}
     #endif
     """
     const int VIR "XD_VIR"
-    void ir_units8 "xd_ir_units8" (const double* h0, const double* h1, const double* a,
-                                   int n_gap, double step, double gap, double f, double end,
+    void ir_units8 "xd_ir_units8" (int lanes, const double* row0, const double* row1,
+                                   double r, double s, double g, double tau,
                                    double* acc) noexcept nogil
 
 
 cdef struct IRTables:
-    const double* h_wall     # (361, 8) offset penalty (mm) per bearing degree and unit
-    const double* h_robot
-    const double* a_wall     # (n_gap,) response per gap; last entry 0
-    const double* a_robot
-    int n_gap
-    double inv_gap_step              # table entries per mm
-    double wall_range        # mm of gap beyond which walls are not sensed
-    double robot_range       # mm of gap beyond which robots are not sensed
-    int wide                 # the 8 units on AVX-512 lanes (ir_units8)
+    const double* lobe_wall      # (IR_NODES + 1, IR_ROW): amp and slope per node of bearing
+    const double* lobe_robot
+    const double* taper_wall     # per TAPER_STEP mm of gap from 0; past the end, the last
+    const double* taper_robot
+    int n_taper_wall
+    int n_taper_robot
+    double inv_taper_step        # taper entries per mm
+    double nodes_per_deg
+    double floor_wall            # mm: smaller gaps read as this one
+    double floor_robot
+    double wall_range            # mm of gap from which walls read 0
+    double robot_range           # mm of gap from which robots read 0
+    int lanes                    # the 8 units on lanes: 8 (AVX-512F), 4 (AVX2), 0 (scalar)
 
 
-cdef inline double ir_gap_lookup(const double* a, int n, double step, double g) noexcept nogil:
-    """Linear interpolation in a distance table (``step`` = entries per mm); 0 past its end."""
-    if g <= 0.0:
-        return a[0]
+cdef inline double ir_taper(const double* t, int n, double step, double g) noexcept nogil:
+    """Linear interpolation in a taper table (``step`` = entries per mm, g >= 0)."""
     cdef double pos = g * step
     if pos >= n - 1:
-        return 0.0
+        return t[n - 1]
     cdef int i = <int>pos
     cdef double f = pos - i
-    return a[i] * (1.0 - f) + a[i + 1] * f
+    return t[i] * (1.0 - f) + t[i + 1] * f
 
 
 cdef inline void ir_accumulate(const IRTables* t, bint robot, double gap, double bearing,
@@ -96,22 +106,32 @@ cdef inline void ir_accumulate(const IRTables* t, bint robot, double gap, double
     deg = up if deg < 0.0 else down
     if deg < 0.0 or deg >= 360.0:
         deg = deg - 360.0 * floor(deg / 360.0)
-    cdef int i = <int>deg
-    if i >= 360:
-        i = 359
+    cdef double pos = deg * t.nodes_per_deg
+    cdef int i = <int>pos
+    if i >= IR_NODES:
+        i = IR_NODES - 1
     if i < 0:
         i = 0
-    cdef double f = deg - i
-    cdef const double* h = t.h_robot if robot else t.h_wall
-    cdef const double* a = t.a_robot if robot else t.a_wall
-    cdef const double* h0 = h + i * IR_UNITS
-    cdef const double* h1 = h0 + IR_UNITS
-    cdef int u
-    cdef double end = (t.n_gap - 1) / t.inv_gap_step - gap    # penalties beyond: response 0
-    if VIR and t.wide:
-        ir_units8(h0, h1, a, t.n_gap, t.inv_gap_step, gap, f, end, acc)
+    cdef double f = pos - i
+    cdef double s = f * f * (3.0 - 2.0 * f)
+    cdef double r = 1.0 - s
+    cdef const double* row0
+    cdef double g, tau
+    if robot:
+        row0 = t.lobe_robot + i * IR_ROW
+        g = gap if gap > t.floor_robot else t.floor_robot
+        tau = ir_taper(t.taper_robot, t.n_taper_robot, t.inv_taper_step, g)
+    else:
+        row0 = t.lobe_wall + i * IR_ROW
+        g = gap if gap > t.floor_wall else t.floor_wall
+        tau = ir_taper(t.taper_wall, t.n_taper_wall, t.inv_taper_step, g)
+    cdef const double* row1 = row0 + IR_ROW
+    if VIR and t.lanes:
+        ir_units8(t.lanes, row0, row1, r, s, g, tau, acc)
         return
+    cdef int u
+    cdef double x
     for u in range(IR_UNITS):
-        if h0[u] >= end and h1[u] >= end:
-            continue
-        acc[u] += ir_gap_lookup(a, t.n_gap, t.inv_gap_step, gap + h0[u] * (1.0 - f) + h1[u] * f)
+        x = (row0[u] * r + row1[u] * s) - (row0[IR_UNITS + u] * r + row1[IR_UNITS + u] * s) * g
+        x = x if x > 0.0 else 0.0
+        acc[u] += x * x * tau

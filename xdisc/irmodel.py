@@ -1,91 +1,128 @@
-"""Our own model of the MarXbot's 8 infrared units, calibrated to the reference's response figures.
+"""Our model of the MarXbot's 8 infrared units, fitted to the reference simulator's response.
 
-The reference simulator reads sampled response tables that we do not ship.  We replace them by a
-two-factor model fitted (least squares) to the figures in ``facts/swarm.md`` §10:
+The response of every unit to a wall and to another robot was measured by running the
+reference simulator scene by scene (``xdisc/calibration/``: the scans, their conventions, and
+``fit.py``, which turns them into the two compact tables read here).  Unit ``u`` (centred at
+``22.5 + 45 (u - 4)`` degrees counter-clockwise from the heading; 3 and 4 are the frontal
+pair) reads one object at surface gap ``g`` (mm, rim to wall or rim to rim) and bearing
+``b`` (degrees, to the wall's nearest point or the other robot's centre) as
 
-* **Distance.**  The response of the best-placed unit to a surface at gap ``g`` (mm between the
-  robot's rim and the object's surface) is ``A(g) = 0.8794 (1 - (g - 6.505)/98.35)^1.9944``,
-  zero beyond ~104.8 mm (walls).  Against another robot (a cylinder) the curve is the wall curve
-  at ``g + 4`` mm, tapered linearly to zero between 80 and 90 mm.
-* **Bearing.**  A unit that does not face the object sees it as if it were farther away: the
-  response is ``A(g + h(o))`` where ``o`` is the bearing of the object measured from the unit's
-  axis (degrees).  For robots ``h(o) = 0.02909 o^2`` mm (a bump ~110 degrees wide).  Walls are
-  wide: ``h = 0`` on a plateau from 56.2 degrees towards the front of the robot to 68.6 degrees
-  towards its rear, then ``0.906 (excess degrees)^2``.  "Towards the rear" is counter-clockwise
-  for the units on the left side (centres at 22.5, 67.5, 112.5, 157.5 degrees) and clockwise for
-  their mirror images on the right, so the robot is left/right symmetric.
+    max(0, amp_u(b) - slope_u(b) * max(g, floor))^2 * taper(g)
 
-Unit ``s`` is centred at ``22.5 + 45 (s - 4)`` degrees (counter-clockwise from the heading), as in
-the reference: units 3 and 4 are the frontal pair.  Responses of all objects add up per unit and
-the sum is clipped to 1 by the simulator.
+The measured response is, to 1e-4, the square of a straight line in gap, so a node of
+bearing needs two numbers per unit: ``amp`` and ``slope``, every 2 degrees, interpolated
+between nodes with the weight ``3t^2 - 2t^3`` (smooth, and level at the nodes, where the
+reference's 2-degree bins are centred).  Walls read their 4 mm value below 4 mm (``floor``);
+robots fade out between 80 and 92 mm (``taper``).  Walls light a flat-topped lobe of about
++-66 degrees around a unit's centre with steep edges, so a wall ahead lights four units;
+a robot lights a rounded bump.  The robot response is left/right symmetric; the wall
+response keeps the reference's asymmetry (up to 0.033: unit 4 reads a wall at its centre
+as if 105 mm were the end of its range, unit 3 as if 98 mm).  Objects add up per unit and
+the simulator clips the sum to 1.
 
-Against the figures the model is within 0.012 everywhere (peak curves 0.001, dead-ahead curves
-0.011, angular profiles 0.006); ``tests/test_xdisc.py`` checks 0.015.
-
-:func:`build_tables` precomputes the model into the lookup tables the C code interpolates.
+:func:`build_tables` gives the tables the C code interpolates (``infrared.pxd``), and
+:func:`response` the same formula in numpy.
 """
 
 from __future__ import annotations
 
+from functools import lru_cache
+from pathlib import Path
+
 import numpy as np
 
-__all__ = ["GAP_STEP", "N_UNITS", "UNIT_CENTRES_DEG", "build_tables", "gap_response",
-           "offset_penalty", "unit_response"]
+__all__ = ["FLOOR", "NODE_DEG", "N_NODES", "N_UNITS", "TAPER_STEP", "UNIT_CENTRES_DEG",
+           "build_tables", "response", "sensing_range", "tables"]
 
+CALIBRATION = Path(__file__).resolve().parent / "calibration"
 N_UNITS = 8
 UNIT_CENTRES_DEG = 22.5 + 45.0 * (np.arange(N_UNITS) - 4)
-GAP_STEP = 0.25          # mm between entries of the distance tables
-GAP_TABLE_END = 112.0    # mm: every response is exactly 0 beyond this
-
-_A_SCALE, _A_OFFSET, _A_LENGTH, _A_POWER = 0.87942968, 6.5047625, 98.35103392, 1.99440619
-_ROBOT_SHIFT, _ROBOT_TAPER_START, _ROBOT_TAPER_END = 4.0, 80.0, 90.0
-_ROBOT_CURVATURE = 0.02908784                          # mm per degree^2
-_WALL_FRONT_EDGE, _WALL_REAR_EDGE, _WALL_CURVATURE = 56.17258528, 68.63042258, 0.90621996
-_PENALTY_CAP = 1000.0    # mm: "far away", keeps the tables finite
+N_NODES = 180                     # nodes of bearing, every NODE_DEG degrees from 0
+NODE_DEG = 360.0 / N_NODES
+TAPER_STEP = 2.0                  # mm between the taper's entries
+FLOOR = {"wall": 4.0, "robot": 0.0}
+KINDS = ("wall", "robot")
 
 
-def gap_response(gap: np.ndarray | float, robot: bool) -> np.ndarray:
-    """Best-unit response to a wall (``robot=False``) or a robot at surface gap ``gap`` mm."""
-    g = np.asarray(gap, dtype=np.float64)
-    if robot:
-        taper = np.clip((_ROBOT_TAPER_END - g) / (_ROBOT_TAPER_END - _ROBOT_TAPER_START), 0, 1)
-        return gap_response(g + _ROBOT_SHIFT, robot=False) * taper
-    x = np.clip(1.0 - (g - _A_OFFSET) / _A_LENGTH, 0.0, None)
-    return _A_SCALE * x ** _A_POWER
+@lru_cache(maxsize=1)
+def _read() -> dict[str, np.ndarray]:
+    lobes = _read_csv(CALIBRATION / "ir_lobes.csv")[:, 1:]
+    taper = _read_csv(CALIBRATION / "ir_taper.csv")
+    if lobes.shape != (N_NODES, 4 * N_UNITS) or taper.shape[1] != 3:
+        raise ValueError(f"{CALIBRATION}: the IR tables have unexpected shapes "
+                         f"{lobes.shape}, {taper.shape}")
+    if taper[0, 0] != 0.0 or not np.allclose(np.diff(taper[:, 0]), TAPER_STEP):
+        raise ValueError(f"{CALIBRATION / 'ir_taper.csv'}: gaps must run 0, 2, 4, ... mm")
+    out = {}
+    for n, kind in enumerate(KINDS):
+        out[f"{kind}_amp"] = lobes[:, 16 * n:16 * n + 8]
+        out[f"{kind}_slope"] = lobes[:, 16 * n + 8:16 * n + 16]
+        out[f"{kind}_taper"] = taper[:, 1 + n]
+    for a in out.values():
+        a.setflags(write=False)
+    return out
 
 
-def offset_penalty(bearing_deg: np.ndarray | float, unit: int, robot: bool) -> np.ndarray:
-    """Extra gap (mm) with which ``unit`` sees an object at ``bearing_deg`` from the heading."""
-    o = (np.asarray(bearing_deg, dtype=np.float64) - UNIT_CENTRES_DEG[unit] + 180.0) % 360.0
-    o = o - 180.0                          # offset from the unit's axis, counter-clockwise
-    if robot:
-        return np.minimum(_ROBOT_CURVATURE * o ** 2, _PENALTY_CAP)
-    left_side = 0.0 < UNIT_CENTRES_DEG[unit] % 360.0 < 180.0
-    rearward = o if left_side else -o      # positive = towards the robot's rear
-    excess = np.clip(-_WALL_FRONT_EDGE - rearward, 0, None) + np.clip(
-        rearward - _WALL_REAR_EDGE, 0, None)
-    return np.minimum(_WALL_CURVATURE * excess ** 2, _PENALTY_CAP)
+def _read_csv(path: Path) -> np.ndarray:
+    """The numbers of a CSV file that starts with '#' comment lines and one line of names."""
+    with path.open(encoding="utf-8") as f:
+        lines = [line for line in f if not line.startswith("#")]
+    return np.loadtxt(lines[1:], delimiter=",", ndmin=2)
 
 
-def unit_response(gap: float, bearing_deg: float, unit: int, robot: bool) -> float:
-    """Model response (before clipping) of one unit to one object; the reference of the tables."""
-    return float(gap_response(gap + offset_penalty(bearing_deg, unit, robot), robot))
+def tables() -> dict[str, np.ndarray]:
+    """The model's tables (read-only): ``{kind}_amp``, ``{kind}_slope`` (N_NODES, 8) and
+    ``{kind}_taper`` (per TAPER_STEP mm from 0), for kind ``wall`` and ``robot``."""
+    return _read()
+
+
+def sensing_range(kind: str) -> float:
+    """The gap (mm) from which an object of this kind reads 0 on every unit."""
+    t = _read()
+    amp, slope, taper = t[f"{kind}_amp"], t[f"{kind}_slope"], t[f"{kind}_taper"]
+    lit = amp > 0
+    lobe_end = float((amp[lit] / slope[lit]).max())
+    # between two nodes amp - slope * g is a weighted mean of the nodes' lines: it is <= 0
+    # once both are, so the farthest node zero bounds every bearing
+    zero = np.nonzero(taper == 0)[0]
+    taper_end = float(zero[0] * TAPER_STEP) if zero.size else np.inf
+    return min(lobe_end, taper_end)
+
+
+def response(gap: np.ndarray | float, bearing_deg: np.ndarray | float,
+             kind: str) -> np.ndarray:
+    """Readings of the 8 units (before clipping) to one ``kind`` object: shape (..., 8).
+
+    ``gap`` and ``bearing_deg`` broadcast against each other.
+    """
+    t = _read()
+    g, b = np.broadcast_arrays(np.asarray(gap, dtype=np.float64),
+                               np.asarray(bearing_deg, dtype=np.float64))
+    pos = np.mod(b, 360.0) / NODE_DEG
+    i = np.minimum(np.floor(pos).astype(int), N_NODES - 1)
+    f = pos - i
+    w = (f * f * (3.0 - 2.0 * f))[..., None]
+    nxt = (i + 1) % N_NODES
+    amp = t[f"{kind}_amp"][i] * (1.0 - w) + t[f"{kind}_amp"][nxt] * w
+    slope = t[f"{kind}_slope"][i] * (1.0 - w) + t[f"{kind}_slope"][nxt] * w
+    gg = np.maximum(g, FLOOR[kind])
+    taper = t[f"{kind}_taper"]
+    tau = np.interp(gg, np.arange(taper.size) * TAPER_STEP, taper)
+    x = np.maximum(amp - slope * gg[..., None], 0.0)
+    return x * x * tau[..., None]
 
 
 def build_tables() -> dict[str, np.ndarray]:
-    """Lookup tables for the C code.
+    """Lookup tables for the C code, float64 and C-contiguous.
 
-    ``h_wall``/``h_robot``: (361, 8) offset penalties at bearings 0..360 degrees (row 360 repeats
-    row 0 so interpolation needs no wrap); ``a_wall``/``a_robot``: distance responses at gaps
-    ``0, GAP_STEP, ...`` up to ``GAP_TABLE_END`` where they are 0.  All float64, C-contiguous.
+    ``lobe_wall``/``lobe_robot``: (N_NODES + 1, 2, 8), per node of bearing the 8 units' amp
+    then their slope (row N_NODES repeats row 0, so interpolation needs no wrap);
+    ``taper_wall``/``taper_robot``: the taper per TAPER_STEP mm of gap from 0.
     """
-    bearings = np.arange(361, dtype=np.float64)
-    gaps = np.arange(0.0, GAP_TABLE_END + GAP_STEP / 2, GAP_STEP)
-    tables = {}
-    for name, robot in (("wall", False), ("robot", True)):
-        h = np.stack([offset_penalty(bearings, u, robot) for u in range(N_UNITS)], axis=1)
-        a = gap_response(gaps, robot)
-        a[-1] = 0.0
-        tables[f"h_{name}"] = np.ascontiguousarray(h)
-        tables[f"a_{name}"] = np.ascontiguousarray(a)
-    return tables
+    t = _read()
+    out = {}
+    for kind in KINDS:
+        lobe = np.stack([t[f"{kind}_amp"], t[f"{kind}_slope"]], axis=1)
+        out[f"lobe_{kind}"] = np.ascontiguousarray(np.concatenate([lobe, lobe[:1]]))
+        out[f"taper_{kind}"] = np.ascontiguousarray(t[f"{kind}_taper"], dtype=np.float64)
+    return out
