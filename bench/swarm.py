@@ -14,20 +14,41 @@ time of this process (``time.process_time``; wall-clock figures are reported too
 
     python bench/swarm.py            # full: 20 x 1000 steps per measurement, 5 repeats
     python bench/swarm.py --quick    # 2 x 250 steps, 2 repeats (a few seconds; CI)
+    python bench/swarm.py --against 331fbe7    # this tree's xdisc against commit 331fbe7's
+
+``--against REF`` compares two builds of xdisc on the machine's load of the moment: it
+extracts ``setup.py`` and ``xdisc/`` of the git ref REF into a temporary directory
+(``git archive``), compiles them there (``setup.py build_ext --inplace``; ``--build-dir``
+keeps and reuses the build), and runs this tree's xdisc and that one in two long-lived worker
+processes, each importing its own xdisc through ``sys.path``.  They are driven in lockstep:
+every episode (N(0,1) parameters, 10 robots) runs on one build, then on the other, the order
+alternating between repeats, so both see the same minutes of the machine.  The last line
+gives each task's env steps/s of both builds and their ratio (this tree / REF), and the
+steps each ran (builds whose sensing differs follow different trajectories: foraging episodes
+end when every battery is empty, so their lengths differ).
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import os
+import shutil
+import subprocess
 import sys
+import tarfile
+import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+if __name__ == "__main__" and len(sys.argv) > 2 and sys.argv[1] == "--worker":
+    sys.path.insert(0, sys.argv[2])         # a worker of --against: the xdisc of that tree
 
 import numpy as np  # noqa: E402
 
@@ -109,11 +130,152 @@ def python_loop_rate(task: str, kind: str, episodes: int, maxsteps: int,
     return steps / cpu
 
 
+# ---------------------------------------------------------------- --against REF
+def worker(tree: str) -> None:
+    """``--worker TREE``: run episodes of TREE's xdisc on request, one JSON line each way.
+
+    Requests: ``{"cmd": "setup", "task", "nrobots", "maxsteps", "params"}`` (answer
+    ``{"xdisc": path}``), ``{"cmd": "run", "seed"}`` (answer ``{"cpu", "wall", "steps"}``:
+    this process's CPU seconds and wall seconds of ``Simulator.evaluate`` on that seed).
+    """
+    import xdisc
+
+    where = Path(xdisc.__file__).resolve()
+    if not where.is_relative_to(Path(tree).resolve()):
+        raise RuntimeError(f"the worker for {tree} imported xdisc from {where}")
+    sim, params = None, None
+    for line in sys.stdin:
+        req = json.loads(line)
+        if req["cmd"] == "setup":
+            sim = Simulator(req["task"], nrobots=req["nrobots"], maxsteps=req["maxsteps"])
+            params = np.asarray(req["params"], dtype=np.float64)
+            answer: dict[str, Any] = {"xdisc": str(where.parent)}
+        elif req["cmd"] == "run" and sim is not None:
+            t0, w0 = time.process_time(), time.perf_counter()
+            steps = sim.evaluate(params, [req["seed"]])[1]
+            answer = {"cpu": time.process_time() - t0, "wall": time.perf_counter() - w0,
+                      "steps": steps}
+        else:
+            raise ValueError(f"bad request {req!r}")
+        print(json.dumps(answer), flush=True)
+
+
+class Worker:
+    """A long-lived ``--worker`` process importing the xdisc of ``tree``."""
+
+    def __init__(self, tree: Path) -> None:
+        self.tree = tree
+        self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--worker",
+                                      str(tree)], stdin=subprocess.PIPE,
+                                     stdout=subprocess.PIPE, text=True)
+
+    def ask(self, **request: Any) -> dict[str, Any]:
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.proc.stdin.write(json.dumps(request) + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            raise RuntimeError(f"the worker for {self.tree} stopped (exit code "
+                               f"{self.proc.wait()})")
+        return json.loads(line)
+
+    def close(self) -> None:
+        if self.proc.stdin is not None:
+            self.proc.stdin.close()
+        self.proc.wait(timeout=60)
+
+
+def build_ref(ref: str, build_dir: Path | None) -> tuple[str, Path]:
+    """Extract ``setup.py`` and ``xdisc/`` of git ``ref`` and compile them in place.
+
+    Into ``build_dir`` (kept; reused when it already holds that commit's build) or a new
+    temporary directory.  Returns (commit, directory).
+    """
+    commit = subprocess.run(["git", "rev-parse", "--verify", f"{ref}^{{commit}}"], cwd=ROOT,
+                            capture_output=True, text=True, check=True).stdout.strip()
+    dest = build_dir if build_dir is not None else Path(tempfile.mkdtemp(prefix="xdisc-"))
+    stamp = dest / ".xdisc-commit"
+    if stamp.exists() and stamp.read_text().strip() == commit:
+        return commit, dest
+    dest.mkdir(parents=True, exist_ok=True)
+    if any(dest.iterdir()) and not stamp.exists():
+        raise ValueError(f"--build-dir {dest} is not empty and holds no build of ours")
+    shutil.rmtree(dest / "xdisc", ignore_errors=True)
+    archive = subprocess.run(["git", "archive", "--format=tar", commit, "setup.py", "xdisc"],
+                             cwd=ROOT, capture_output=True, check=True).stdout
+    with tarfile.open(fileobj=io.BytesIO(archive)) as tar:
+        tar.extractall(dest, filter="data")
+    print(f"building xdisc of {ref} ({commit[:10]}) in {dest} ...", file=sys.stderr, flush=True)
+    done = subprocess.run([sys.executable, "setup.py", "build_ext", "--inplace"], cwd=dest,
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        raise RuntimeError(f"building xdisc of {ref} failed:\n{done.stderr[-3000:]}")
+    stamp.write_text(commit + "\n")
+    return commit, dest
+
+
+def against(ref: str, build_dir: Path | None, episodes: int, maxsteps: int,
+            repeats: int) -> dict[str, Any]:
+    """Env steps/s of this tree's xdisc and of ``ref``'s, in lockstep (module docstring)."""
+    commit, tree = build_ref(ref, build_dir)
+    out: dict[str, Any] = {"ref": ref, "commit": commit, "episodes": episodes,
+                           "maxsteps": maxsteps, "repeats": repeats}
+    workers = {"this": Worker(ROOT), "ref": Worker(tree)}
+    try:
+        for task in ("aggregation", "foraging"):
+            params = params_of(task, "normal").tolist()
+            for wk in workers.values():
+                wk.ask(cmd="setup", task=task, nrobots=10, maxsteps=maxsteps, params=params)
+                wk.ask(cmd="run", seed=0)                     # warm-up
+            cpu = {name: 0.0 for name in workers}
+            steps = {name: 0 for name in workers}
+            for seed in range(1, episodes + 1):
+                best: dict[str, float] = {}
+                for rep in range(repeats):
+                    order = ("this", "ref") if (seed + rep) % 2 == 0 else ("ref", "this")
+                    for name in order:
+                        answer = workers[name].ask(cmd="run", seed=seed)
+                        best[name] = min(best.get(name, np.inf), answer["cpu"])
+                        if rep == 0:
+                            steps[name] += answer["steps"]
+                for name in workers:
+                    cpu[name] += best[name]
+            rate = {name: steps[name] / cpu[name] for name in workers}
+            out[task] = {"env_steps_per_s": round(rate["this"]),
+                         "ref_env_steps_per_s": round(rate["ref"]),
+                         "ratio": round(rate["this"] / rate["ref"], 3),
+                         "steps": steps["this"], "ref_steps": steps["ref"]}
+    finally:
+        for wk in workers.values():
+            wk.close()
+        if build_dir is None:
+            shutil.rmtree(tree, ignore_errors=True)
+    return out
+
+
 def main() -> None:
+    if len(sys.argv) > 2 and sys.argv[1] == "--worker":
+        worker(sys.argv[2])
+        return
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short measurements (CI)")
+    parser.add_argument("--against", metavar="REF",
+                        help="compare this tree's xdisc with the one of git ref REF, "
+                             "interleaved (N(0,1) parameters); the last line gives the ratios")
+    parser.add_argument("--build-dir", type=Path, metavar="DIR",
+                        help="with --against: build REF in DIR and keep it (reused next time)")
     args = parser.parse_args()
     episodes, maxsteps, repeats = (2, 250, 2) if args.quick else (20, 1000, 5)
+    if args.against:
+        res = against(args.against, args.build_dir, episodes, maxsteps, repeats)
+        print(f"{'task':12s} {'this tree':>12s} {args.against:>12s} {'ratio':>6s}  "
+              "(env steps/s, N(0,1) parameters, interleaved)")
+        for task in ("aggregation", "foraging"):
+            r = res[task]
+            print(f"{task:12s} {r['env_steps_per_s']:12,d} {r['ref_env_steps_per_s']:12,d} "
+                  f"{r['ratio']:6.3f}")
+        print(json.dumps({"quick": args.quick, "against": res}))
+        return
     base_episodes, base_steps = (1, 250) if args.quick else (2, 1000)
 
     results: dict[str, object] = {"quick": args.quick, "episodes": episodes,

@@ -1,0 +1,48 @@
+"""bench/swarm.py --against: its worker protocol and the build of another git ref's xdisc."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+
+import numpy as np
+import pytest
+from conftest import ROOT
+
+pytest.importorskip("xdisc.core")
+
+
+def bench():
+    spec = importlib.util.spec_from_file_location("bench_swarm", ROOT / "bench" / "swarm.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_worker_runs_the_episodes_of_its_own_xdisc():
+    from xdisc import Simulator
+
+    b = bench()
+    wk = b.Worker(ROOT)
+    try:
+        params = b.params_of("foraging", "normal")
+        answer = wk.ask(cmd="setup", task="foraging", nrobots=10, maxsteps=40,
+                        params=params.tolist())
+        assert answer["xdisc"] == str((ROOT / "xdisc").resolve())
+        run = wk.ask(cmd="run", seed=3)
+        assert run["cpu"] >= 0.0 and run["wall"] >= 0.0
+        assert run["steps"] == Simulator("foraging", nrobots=10, maxsteps=40).evaluate(
+            params, [3])[1]
+    finally:
+        wk.close()
+    assert wk.proc.returncode == 0
+
+
+def test_build_dir_must_be_ours(tmp_path):
+    b = bench()
+    (tmp_path / "something").write_text("not a build")
+    with pytest.raises(ValueError, match="not empty"):
+        b.build_ref("HEAD", tmp_path)
+    with pytest.raises(subprocess.CalledProcessError):
+        b.build_ref("no-such-ref-anywhere", tmp_path / "new")
+    assert np.isfinite(b.params_of("aggregation", "normal")).all()
