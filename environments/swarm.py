@@ -27,6 +27,10 @@ __all__ = ["ENV_OPTIONS", "SwarmTask", "register"]
 ENV_OPTIONS: tuple[Option, ...] = (
     Option("fov", float, 90.0, "camera field of view in degrees (the reference used 120)",
            low=0.0, high=180.0, low_open=True),
+    Option("camera_units", str, "fraction", "camera inputs: the part of each sector (half the "
+           "field of view) seen red / blue, as a fraction of the sector or in radians (the "
+           "reference's scale; with fov = 120, what its controllers saw)",
+           choices=("fraction", "radians")),
     Option("cam_range", float, 1000.0, "camera range in mm (robot centres closer than this)",
            low=0.0, low_open=True),
     Option("arena", float, 5000.0, "side of the square arena in mm", low=2500.0),
@@ -78,7 +82,8 @@ class SwarmTask(Task):
             self.sim = Simulator(name, nrobots=self.nrobots, maxsteps=self.maxsteps,
                                  arena=float(env["arena"]), fov=float(env["fov"]),
                                  cam_range=float(env["cam_range"]),
-                                 nest_bonus=float(env["nestbonus"]), kdist=float(env["kdist"]))
+                                 nest_bonus=float(env["nestbonus"]), kdist=float(env["kdist"]),
+                                 camera_units=str(env["camera_units"]))
         except ValueError as err:
             raise ConfigError(str(err), section="ENV") from None
         try:
@@ -155,7 +160,8 @@ class SwarmTask(Task):
 
     def describe(self) -> list[str]:
         return [f"swarm {self.name}: {self.nrobots} MarXbots, {self.ninputs} inputs, 4 outputs, "
-                f"camera {self.env['fov']:g} degrees, {self.maxsteps} steps per episode",
+                f"camera {self.env['fov']:g} degrees ({self.env['camera_units']}), "
+                f"{self.maxsteps} steps per episode",
                 *self.net.describe()]
 
     def write_video(self, genome: np.ndarray, seed: int, path: Path) -> EvalResult:

@@ -101,9 +101,15 @@ def test_refuses_what_the_c_path_cannot_run(option, value):
 
 
 def test_env_options_reach_the_simulator():
-    task = SwarmTask("aggregation", {"fov": 120.0, "nestbonus": 0.0, "kdist": 2.0},
+    task = SwarmTask("aggregation", {"fov": 120.0, "nestbonus": 0.0, "kdist": 2.0,
+                                     "camera_units": "radians"},
                      dict(PAPER, maxsteps=50, episodes=1))
     assert task.sim.fov == 120.0 and task.sim.nest_bonus == 0.0 and task.sim.kdist == 2.0
+    assert task.sim.camera_units == "radians"
+    assert make("aggregation").sim.camera_units == "fraction"
+    with pytest.raises(ConfigError) as err:
+        SwarmTask("aggregation", {"camera_units": "degrees"}, PAPER)
+    assert err.value.section == "ENV"
     with pytest.raises(ConfigError):
         SwarmTask("aggregation", {"arena": 1000.0}, PAPER)
     with pytest.raises(ConfigError) as err:
@@ -129,6 +135,13 @@ def test_gymnasium_environments():
         obs2, _ = env.reset(seed=3)
         assert np.array_equal(env.reset(seed=3)[0], obs2)
         env.close()
+        radians = gymnasium.make(GYM_IDS[name], nrobots=5, maxsteps=20, fov=120.0,
+                                 camera_units="radians")
+        assert radians.unwrapped.sim.camera_units == "radians"
+        fraction = gymnasium.make(GYM_IDS[name], nrobots=5, maxsteps=20, fov=120.0)
+        a, b = radians.reset(seed=4)[0], fraction.reset(seed=4)[0]
+        assert np.array_equal(a[:, :8], b[:, :8]) and np.array_equal(a[:, 12:], b[:, 12:])
+        assert np.allclose(a[:, 8:12], b[:, 8:12] * np.pi / 3, rtol=1e-15, atol=0)
 
 
 def test_write_video(tmp_path):

@@ -200,8 +200,8 @@ def test_ir_adds_up_and_clips_to_one():
 
 
 # ---------------------------------------------------------------- camera
-def camera(poses, red, blue, fov=90.0):
-    s = Simulator("aggregation", nrobots=len(poses), fov=fov)
+def camera(poses, red, blue, fov=90.0, units="fraction"):
+    s = Simulator("aggregation", nrobots=len(poses), fov=fov, camera_units=units)
     s.set_nest(4500, 4500)
     return place(s, poses, red, blue)[0, 8:12]
 
@@ -266,6 +266,32 @@ def test_camera_field_of_view_edge_and_option():
     obs = camera([[1000, 1000, 0], [1000 + d * math.cos(b), 1000 + d * math.sin(b), b + math.pi]],
                  [0, 1], [0, 1], fov=120.0)
     assert obs[0] == pytest.approx(2 * a / math.radians(60), abs=1e-9)
+
+
+def test_camera_units_radians():
+    # a robot straight ahead at d with its red front towards us spans 2 asin(R/d) radians,
+    # split at our heading: half in each sector; as fractions, divided by the sector's width
+    d = 600.0
+    span = 2 * math.asin(R / d)
+    ahead = [[1000, 1000, 0], [1000 + d, 1000, math.pi]]
+    for fov in (90.0, 120.0):
+        rad = camera(ahead, [0, 1], [0, 1], fov=fov, units="radians")
+        assert rad == pytest.approx([span / 2, 0, span / 2, 0], abs=1e-12)
+        frac = camera(ahead, [0, 1], [0, 1], fov=fov)
+        assert frac == pytest.approx(rad / math.radians(fov / 2), abs=1e-15)
+    # 30 degrees to the left of a robot heading 0.3 rad, heading away: its blue rear, whole
+    th, b = 0.3, math.radians(30.0)
+    left = [[1000, 1000, th], [1000 + d * math.cos(th + b), 1000 + d * math.sin(th + b), th + b]]
+    rad = camera(left, [0, 1], [0, 1], fov=120.0, units="radians")
+    assert rad == pytest.approx([0, 0, 0, span], abs=1e-12)
+    # a touching robot 30 degrees to the left covers the whole 60-degree sector: pi / 3
+    # radians, fraction 1
+    near = [[1000, 1000, 0], [1000 + 2 * R * math.cos(b), 1000 + 2 * R * math.sin(b), math.pi]]
+    assert camera(near, [0, 1], [0, 0], fov=120.0, units="radians")[2] == pytest.approx(
+        math.pi / 3, abs=1e-12)
+    assert camera(near, [0, 1], [0, 0], fov=120.0)[2] == pytest.approx(1.0, abs=1e-12)
+    with pytest.raises(ValueError, match="camera_units"):
+        Simulator("aggregation", camera_units="degrees")
 
 
 # ---------------------------------------------------------------- ground, nest, fitness

@@ -10,10 +10,10 @@ first use, so importing xdisc does not import Gymnasium or matplotlib.  The infr
 
 from typing import Any
 
-from xdisc.core import NINPUTS, NOUTPUTS, RADIUS, Simulator, net_layout
+from xdisc.core import CAMERA_UNITS, NINPUTS, NOUTPUTS, RADIUS, Simulator, net_layout
 
-__all__ = ["NINPUTS", "NOUTPUTS", "RADIUS", "Simulator", "SwarmAggregationEnv", "SwarmEnv",
-           "SwarmForagingEnv", "draw_frame", "net_layout"]
+__all__ = ["CAMERA_UNITS", "NINPUTS", "NOUTPUTS", "RADIUS", "Simulator", "SwarmAggregationEnv",
+           "SwarmEnv", "SwarmForagingEnv", "draw_frame", "net_layout"]
 
 _LAZY = {"SwarmEnv": "xdisc.envs", "SwarmAggregationEnv": "xdisc.envs",
          "SwarmForagingEnv": "xdisc.envs", "draw_frame": "xdisc.render"}

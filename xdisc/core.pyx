@@ -34,6 +34,7 @@ cnp.import_array()
 TASKS = {"aggregation": TASK_AGGREGATION, "foraging": TASK_FORAGING}
 NINPUTS = {"aggregation": 14, "foraging": 16}
 NOUTPUTS = 4
+CAMERA_UNITS = ("fraction", "radians")
 RADIUS = ROBOT_RADIUS
 
 
@@ -60,13 +61,16 @@ cdef class Simulator:
 
     Lengths in mm, angles in radians (``fov`` in degrees), one step = 0.1 s.  Observations
     are (nrobots, 14) for aggregation and (nrobots, 16) for foraging: IR units 0-7, camera
-    [right red, right blue, left red, left blue] as fractions of a sector, ground units 0-1
-    (1 = in the nest), and for foraging the battery level and a bias of 1.  Actions are
+    [right red, right blue, left red, left blue], ground units 0-1 (1 = in the nest), and for
+    foraging the battery level and a bias of 1.  The camera's two sectors (each half the
+    field of view, split at the heading) report the part covered by red and by blue as a
+    fraction of the sector (``camera_units="fraction"``) or in radians (``"radians"``, the
+    reference simulator's scale).  Actions are
     (nrobots, 4) in [-1, 1]: speed, turn, red front LED (> 0 = on), blue rear LED.
     """
 
     cdef World w
-    cdef readonly str task
+    cdef readonly str task, camera_units
     cdef readonly int nrobots, ninputs, maxsteps
     cdef readonly double arena, fov, cam_range, nest_bonus, kdist
     cdef dict _buf
@@ -76,7 +80,7 @@ cdef class Simulator:
 
     def __init__(self, str task="aggregation", int nrobots=10, int maxsteps=1000,
                  double arena=5000.0, double fov=90.0, double cam_range=1000.0,
-                 double nest_bonus=1.0, double kdist=1.0):
+                 double nest_bonus=1.0, double kdist=1.0, str camera_units="fraction"):
         if task not in TASKS:
             raise ValueError(f"unknown task {task!r}; known: {', '.join(TASKS)}")
         if nrobots < (2 if task == "aggregation" else 1):
@@ -89,6 +93,10 @@ cdef class Simulator:
             raise ValueError("arena must be at least 2500 mm")
         if cam_range <= 0:
             raise ValueError("cam_range must be > 0")
+        if camera_units not in CAMERA_UNITS:
+            raise ValueError(f"unknown camera_units {camera_units!r}; known: "
+                             f"{', '.join(CAMERA_UNITS)}")
+        self.camera_units = camera_units
         self.task = task
         self.nrobots = nrobots
         self.ninputs = NINPUTS[task]
@@ -132,6 +140,7 @@ cdef class Simulator:
         w.fov_half = 0.5 * fov * np.pi / 180.0
         w.cos_half = np.cos(w.fov_half)
         w.sin_half = np.sin(w.fov_half)
+        w.cam_scale = 1.0 / w.fov_half if camera_units == "fraction" else 1.0
         w.cam_range = cam_range
         w.nest_bonus = nest_bonus
         w.kdist = kdist

@@ -6,7 +6,8 @@ foraging: items delivered in the step).  An episode is truncated after ``maxstep
 foraging terminates early when every battery is empty.  ``reset(seed=s)`` gives the same
 initial state as :meth:`xdisc.Simulator.reset` with ``s`` (and as the fused evaluation), so a
 network stepped through this face and the fused C controller see the same episodes.
-``render()`` (render_mode "rgb_array") draws the arena with matplotlib.
+``render()`` (render_mode "rgb_array") draws the arena with matplotlib.  ``camera_units``
+("fraction" or "radians") and the other keywords are those of :class:`xdisc.Simulator`.
 """
 
 from __future__ import annotations
@@ -31,10 +32,11 @@ class SwarmEnv(gymnasium.Env):
 
     def __init__(self, task: str = "aggregation", nrobots: int = 10, maxsteps: int = 1000,
                  fov: float = 90.0, cam_range: float = 1000.0, nest_bonus: float = 1.0,
-                 kdist: float = 1.0, arena: float = 5000.0,
+                 kdist: float = 1.0, arena: float = 5000.0, camera_units: str = "fraction",
                  render_mode: str | None = None) -> None:
         self.sim = Simulator(task, nrobots=nrobots, maxsteps=maxsteps, arena=arena, fov=fov,
-                             cam_range=cam_range, nest_bonus=nest_bonus, kdist=kdist)
+                             cam_range=cam_range, nest_bonus=nest_bonus, kdist=kdist,
+                             camera_units=camera_units)
         self.task = task
         self.nrobots = nrobots
         self.maxsteps = maxsteps

@@ -163,6 +163,7 @@ cdef struct World:
     int step
     double arena
     double fov_half
+    double cam_scale                # camera outputs: radians covered times this
     double cos_half, sin_half
     double cam_range
     double nest_bonus
@@ -422,7 +423,6 @@ cdef inline void sense_all(World* w) noexcept nogil:
     cdef double ir_reach = 2.0 * R + w.ir.robot_range
     cdef double reach = w.cam_range if w.cam_range > ir_reach else ir_reach
     cdef double reach2 = reach * reach, ir2 = ir_reach * ir_reach, cam2 = w.cam_range * w.cam_range
-    cdef double inv_half = 1.0 / w.fov_half
     cdef double dx, dy, d2, ch, sh, lx, ly, gap, ang
     cdef double* o
     cdef int* idx
@@ -536,7 +536,7 @@ cdef inline void sense_all(World* w) noexcept nogil:
                              w.cam_split[k], w.cam_fx[k], w.cam_fy[k], w.red[j], w.blue[j], R,
                              w.fov_half, w.occ_lo, w.occ_hi, nocc, o + IR_UNITS)
         for k in range(IR_UNITS, IR_UNITS + 4):
-            o[k] = o[k] * inv_half
+            o[k] = o[k] * w.cam_scale
         # ground: unit 0 sees dark areas (none in these arenas), unit 1 the grey nest
         w.in_nest[i] = in_nest(w, w.x[i], w.y[i])
         o[13] = 1.0 if w.in_nest[i] else 0.0
