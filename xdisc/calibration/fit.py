@@ -12,7 +12,7 @@ node of bearing (the reference reads its tables in 2-degree bins centred on even
 and every unit, ``amp`` and ``slope`` are a weighted least-squares line through the square
 roots of the measured readings against gap: the measured response is, to 1e-4, the square
 of a straight line in gap, whose slope depends on the bearing for walls and is 1/105 mm for
-robots.  Nodes the grid never sees (bins 4 + 10k degrees fall between its 2.5-degree steps)
+robots.  Nodes the grid never sees (bins of ±(4 + 10k) degrees fall between its steps)
 are the mean of their neighbours; nodes just outside a lobe continue its edge (capped at 0)
 so that the edge falls to zero where the measurements say.  The robot scans are exactly
 left/right symmetric, and so are their lines but for round-off: the two sides are averaged
