@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
             out = Path(args.out) if args.out else path.with_suffix(".png")
             written = plots.plot_stat_file(rows, path.name, out)
         elif path.is_dir():
-            curves = [(file.name, load_stat(file)) for _, file in _stat_files(path)]
+            curves = [(f"seed {seed}", load_stat(file)) for seed, file in _stat_files(path)]
             out = Path(args.out) if args.out else path / "statS_all.png"
             written = plots.plot_stat_files(curves, str(path.resolve().name), out)
         else:

@@ -14,7 +14,7 @@ from collections.abc import Mapping
 from typing import Any
 
 __all__ = ["OTHERS", "PAPER_ES", "PAPER_VARIANTS", "SUFFIXES", "base_of", "family_of",
-           "parse_label", "variant_label"]
+           "parse_label", "suffix_of", "variant_label"]
 
 #: The ES families of the paper, each with the variants <ES>, <ES>_s, <ES>_wd, <ES>_swd.
 PAPER_ES: tuple[str, ...] = ("CMA-ES", "sNES", "xNES")
@@ -65,3 +65,12 @@ def family_of(label: str) -> str:
     """``'CMA-ES'``, ``'sNES'`` or ``'xNES'`` for the paper's variants, else :data:`OTHERS`."""
     base = base_of(label)
     return base if base in PAPER_ES else OTHERS
+
+
+def suffix_of(label: str) -> str | None:
+    """The suffix of a paper variant (``''``, ``'_s'``, ``'_wd'``, ``'_swd'``), else None."""
+    algo, overrides = parse_label(label)
+    if algo not in PAPER_ES:
+        return None
+    switches = (overrides["symmetric"], overrides["wdecay"])
+    return next(s for s, values in SUFFIXES.items() if values == switches)

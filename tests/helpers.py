@@ -1,14 +1,18 @@
-"""Shared test helpers: the repository's paths, and running bin/ scripts as a user would.
+"""Shared test helpers: the repository's paths, running bin/ scripts as a user would, and
+synthetic run folders laid out as the run writer lays them out.
 
 Importable from every test folder (``tests/`` is on ``sys.path``, see ``conftest.py``).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 TESTS = ROOT / "tests"
@@ -26,3 +30,47 @@ def run_script(script: str | Path, *args: object, cwd: Path | None = None,
         full_env.update(env)
     return subprocess.run([sys.executable, str(BIN / script), *map(str, args)], cwd=cwd,
                           capture_output=True, text=True, timeout=timeout, env=full_env)
+
+
+def write_run(folder: Path, seed: int, variant: str, final: float, weight_scale: float,
+              *, nparams: int = 20, ninputs: int = 3, generations: int = 30,
+              budget: float = 10000.0, wall_time: float = 100.0, finished: bool = True,
+              extras: dict | None = None, environment: str = "Synthetic-v0") -> None:
+    """Write the files of one synthetic run as the run writer lays them out."""
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    steps = np.linspace(budget / generations, budget, generations)
+    progress = 1.0 - np.exp(-5.0 * steps / budget)
+    with np.errstate(invalid="ignore"):  # final = -inf: a run never post-evaluated
+        bestgfit = final * progress / progress[-1]
+        bestfit = bestgfit + 0.1 * abs(final)
+    rows = np.column_stack([steps, bestfit, bestgfit, bestfit - 1.0, bestfit - 2.0,
+                            np.full(generations, weight_scale)])
+    np.save(folder / f"statS{seed}.npy", rows.ravel())
+    genome = rng.normal(0.0, weight_scale, nparams)
+    normalisation = np.concatenate([rng.normal(size=ninputs), np.full(ninputs, 1e6)])
+    np.save(folder / f"bestgS{seed}.npy", np.concatenate([genome, normalisation]))
+    np.save(folder / f"bestS{seed}.npy", np.concatenate([genome, normalisation]))
+    extra_text = "".join(f" {k} {v:.4f}" for k, v in (extras or {}).items())
+    (folder / f"S{seed}.fit").write_text(
+        f"Seed {seed} (100.0%) gen {generations} msteps 0 bestfit {bestfit[-1]:.2f} "
+        f"bestgfit {final:.2f} bestsam {bestfit[-1] - 1:.2f} avgfit {bestfit[-1] - 2:.2f} "
+        f"paramsize {weight_scale:.2f}{extra_text}\n")
+    record = {"seed": seed, "environment": environment, "algo": variant.split("_")[0],
+              "variant": variant, "options": {}, "nparams": nparams,
+              "generations": generations, "steps": budget, "budget": budget,
+              "wall_time": wall_time, "finished": finished, "bestfit": float(bestfit[-1]),
+              "bestgfit": float(final), "extras": extras or {}}
+    (folder / f"runS{seed}.json").write_text(json.dumps(record))
+
+
+def make_task(root: Path, spec: dict[str, tuple[float, float, float]], seeds=range(1, 9),
+              noise: float = 1.0, **kwargs) -> Path:
+    """A task folder: {variant: (performance mean, |w| scale, wall time)} × seeds."""
+    for index, (label, (mean, scale, wall)) in enumerate(sorted(spec.items())):
+        rng = np.random.default_rng(100 + index)
+        for seed in seeds:
+            write_run(root / label, seed, label, mean + noise * rng.normal(),
+                      scale * (1.0 + 0.1 * rng.normal()), wall_time=wall + rng.uniform(),
+                      **kwargs)
+    return root

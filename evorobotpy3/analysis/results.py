@@ -92,21 +92,24 @@ class Metric:
     """How a run's performance is read from its fitness.
 
     ``sign`` multiplies fitness (Rosenbrock fitness is −F_rosen, so its performance is
-    −fitness), ``lower_is_better`` decides which mean is the best and ``log_scale``
-    suggests a logarithmic axis for convergence curves.
+    −fitness), ``lower_is_better`` decides which mean is the best, ``log_scale``
+    suggests a logarithmic axis for convergence curves and ``steps_name`` says in words
+    what the step counter counts.
     """
 
     name: str
     sign: float = 1.0
     lower_is_better: bool = False
     log_scale: bool = False
+    steps_name: str = "environment steps"
 
     def performance(self, run: RunRecord) -> float:
         return self.sign * run.bestgfit
 
 
 FITNESS = Metric("F")
-ROSENBROCK = Metric("F_rosen", sign=-1.0, lower_is_better=True, log_scale=True)
+ROSENBROCK = Metric("F_rosen", sign=-1.0, lower_is_better=True, log_scale=True,
+                    steps_name="function evaluations")
 
 
 def load_stat(path: Path) -> np.ndarray:

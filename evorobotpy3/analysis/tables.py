@@ -31,7 +31,9 @@ __all__ = [
     "to_latex",
 ]
 
-UP, DOWN = "↑", "↓"
+#: Marks of a variant significantly better / worse than the base ES of its family; which
+#: direction is better is each column's (higher F, lower F_rosen, smaller |w|, less time).
+BETTER, WORSE = "↑", "↓"
 OVERALL = "Overall"
 
 
@@ -129,20 +131,22 @@ def _test_for(options: Options, groups: dict[str, list[float]]) -> stats.GroupTe
 
 
 def _summary_column(task: TaskResults, measure: Callable[[RunRecord], float | None],
-                    best: str | None, options: Options) -> tuple[dict[str, Cell], stats.GroupTest]:
+                    best: str, options: Options) -> tuple[dict[str, Cell], stats.GroupTest]:
+    """Cells of one column; ``best`` is 'min' or 'max', the direction that is better."""
     groups = {variant.label: _values(variant, measure) for variant in task.variants}
     test = _test_for(options, groups)
     summaries = {label: stats.summarize(values, options.ddof) for label, values in groups.items()}
     means = [s.mean for s in summaries.values() if s.n]
     target = None
-    if means and best is not None:
+    if means:
         target = min(means) if best == "min" else max(means)
     cells = {}
     for label, summary in summaries.items():
         mark = ""
         base = base_of(label)
         if base != label and base in summaries and test.differ(label, base, options.alpha):
-            mark = UP if summary.mean > summaries[base].mean else DOWN
+            higher = summary.mean > summaries[base].mean
+            mark = BETTER if higher == (best == "max") else WORSE
         bold = bool(summary.n) and target is not None and summary.mean == target
         cells[label] = Cell(summary.n, summary.mean, summary.std, bold, mark)
     return cells, test
@@ -160,7 +164,7 @@ def _test_phrase(options: Options) -> str:
 
 
 def _mark_phrase(options: Options) -> str:
-    return (f"{UP}/{DOWN}: significantly higher/lower than the base ES of its family at "
+    return (f"{BETTER}/{WORSE}: significantly better/worse than the base ES of its family at "
             f"p < {options.alpha:g} ({_test_phrase(options)})")
 
 
@@ -172,7 +176,8 @@ def _metric_phrase(metrics: dict[str, Metric]) -> str:
     parts = []
     for task, metric in sorted(metrics.items()):
         if metric.lower_is_better:
-            parts.append(f"{task}: {metric.name} = −fitness, lower is better")
+            parts.append(f"{task}: {metric.name} = −fitness, lower is better ({BETTER}: "
+                         "significantly lower)")
     if not parts:
         return "performance F = final best post-evaluated fitness (bestgfit), higher is better"
     return ("performance = final best post-evaluated fitness (bestgfit), higher is better; "
@@ -181,7 +186,7 @@ def _metric_phrase(metrics: dict[str, Metric]) -> str:
 
 def _summary_table(tasks: Sequence[TaskResults], key: str, title: str, caption: str,
                    measure_of: Callable[[TaskResults], Callable[[RunRecord], float | None]],
-                   best_of: Callable[[TaskResults], str | None], options: Options,
+                   best_of: Callable[[TaskResults], str], options: Options,
                    tests: list) -> Table:
     rows = sorted({variant.label for task in tasks for variant in task.variants})
     cells: dict[tuple[str, str], Cell] = {}
@@ -295,12 +300,14 @@ def analyse(tasks: Sequence[TaskResults], options: Options | None = None) -> Ana
     param_size = _summary_table(
         tasks, "param_size", "Table 8 analogue: parameter size |w|",
         f"{common}; |w| = mean absolute value of the nparams parameters of the best "
-        "post-evaluated genome (bestgS); bold: smallest mean of the column.",
+        "post-evaluated genome (bestgS); smaller counts as better: bold is the smallest mean "
+        f"of the column, {BETTER} significantly smaller than the base ES.",
         lambda task: _param_size, lambda task: "min", options, tests)
     runtime = _summary_table(
         tasks, "runtime", "Table 9 analogue: runtime (seconds)",
-        f"{common}; runtime = wall-clock time of the run in seconds (wall_time); bold: "
-        "smallest mean of the column.",
+        f"{common}; runtime = wall-clock time of the run in seconds (wall_time); shorter "
+        f"is better: bold is the smallest mean of the column, {BETTER} significantly "
+        "shorter than the base ES.",
         lambda task: _runtime, lambda task: "min", options, tests)
     spearman = _spearman_table(tasks, metrics, options)
 
@@ -366,7 +373,7 @@ def _markdown_table(table: Table, digits: int) -> str:
     lines.append("|" + "---|" * (len(table.columns) + 1))
     for row in table.rows:
         texts = [_cell_text(table, table.cells.get((row, column)), digits,
-                            lambda t: f"**{t}**", " ± ", {UP: UP, DOWN: DOWN})
+                            lambda t: f"**{t}**", " ± ", {BETTER: BETTER, WORSE: WORSE})
                  for column in table.columns]
         lines.append("| " + " | ".join([row, *texts]) + " |")
     return "\n".join(lines) + "\n"
@@ -440,7 +447,7 @@ def to_csv(table: Table) -> str:
             for row in table.rows:
                 cell = table.cells.get((row, column))
                 if cell is not None:
-                    mark = {UP: "higher", DOWN: "lower"}.get(cell.mark, "")
+                    mark = {BETTER: "better", WORSE: "worse"}.get(cell.mark, "")
                     writer.writerow([column, row, cell.n, _csv_number(cell.value),
                                      _csv_number(cell.spread), int(cell.bold), mark])
     return buffer.getvalue()
@@ -469,7 +476,7 @@ def _latex_escape(text: str) -> str:
 
 
 def _latex_caption(text: str) -> str:
-    replacements = {"±": r"$\pm$", "ρ": r"$\rho$", UP: r"$\uparrow$", DOWN: r"$\downarrow$",
+    replacements = {"±": r"$\pm$", "ρ": r"$\rho$", BETTER: r"$\uparrow$", WORSE: r"$\downarrow$",
                     "−": "$-$", "–": "--", "|w|": r"$|w|$"}
     escaped = _latex_escape(text)
     for plain, latex in replacements.items():
@@ -490,7 +497,7 @@ def to_latex(analysis: Analysis, options: Options | None = None) -> str:
         for row in table.rows:
             texts = [_cell_text(table, table.cells.get((row, column)), options.digits,
                                 lambda t: rf"\textbf{{{t}}}", r" $\pm$ ",
-                                {UP: r"$\uparrow$", DOWN: r"$\downarrow$"})
+                                {BETTER: r"$\uparrow$", WORSE: r"$\downarrow$"})
                      for column in table.columns]
             texts = [text.replace("—", "--").replace("n=", "$n$=").replace("p=", "$p$=")
                      for text in texts]

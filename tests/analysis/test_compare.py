@@ -5,62 +5,17 @@ from __future__ import annotations
 import csv
 import importlib.util
 import io
-import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import ROOT, run_script
+from helpers import ROOT, make_task, run_script, write_run
 
 from evorobotpy3.analysis import plots, results, stats, tables
 
 COMPARE = ROOT / "bin" / "compare.py"
 PLOTSTAT = ROOT / "bin" / "plotstat.py"
 PLOTAVE = ROOT / "bin" / "plotave.py"
-
-
-def write_run(folder: Path, seed: int, variant: str, final: float, weight_scale: float,
-              *, nparams: int = 20, ninputs: int = 3, generations: int = 30,
-              budget: float = 10000.0, wall_time: float = 100.0, finished: bool = True,
-              extras: dict | None = None, environment: str = "Synthetic-v0") -> None:
-    """Write the files of one synthetic run as the run writer lays them out."""
-    folder.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(seed)
-    steps = np.linspace(budget / generations, budget, generations)
-    progress = 1.0 - np.exp(-5.0 * steps / budget)
-    with np.errstate(invalid="ignore"):  # final = -inf: a run never post-evaluated
-        bestgfit = final * progress / progress[-1]
-        bestfit = bestgfit + 0.1 * abs(final)
-    rows = np.column_stack([steps, bestfit, bestgfit, bestfit - 1.0, bestfit - 2.0,
-                            np.full(generations, weight_scale)])
-    np.save(folder / f"statS{seed}.npy", rows.ravel())
-    genome = rng.normal(0.0, weight_scale, nparams)
-    normalisation = np.concatenate([rng.normal(size=ninputs), np.full(ninputs, 1e6)])
-    np.save(folder / f"bestgS{seed}.npy", np.concatenate([genome, normalisation]))
-    np.save(folder / f"bestS{seed}.npy", np.concatenate([genome, normalisation]))
-    extra_text = "".join(f" {k} {v:.4f}" for k, v in (extras or {}).items())
-    (folder / f"S{seed}.fit").write_text(
-        f"Seed {seed} (100.0%) gen {generations} msteps 0 bestfit {bestfit[-1]:.2f} "
-        f"bestgfit {final:.2f} bestsam {bestfit[-1] - 1:.2f} avgfit {bestfit[-1] - 2:.2f} "
-        f"paramsize {weight_scale:.2f}{extra_text}\n")
-    record = {"seed": seed, "environment": environment, "algo": variant.split("_")[0],
-              "variant": variant, "options": {}, "nparams": nparams,
-              "generations": generations, "steps": budget, "budget": budget,
-              "wall_time": wall_time, "finished": finished, "bestfit": float(bestfit[-1]),
-              "bestgfit": float(final), "extras": extras or {}}
-    (folder / f"runS{seed}.json").write_text(json.dumps(record))
-
-
-def make_task(root: Path, spec: dict[str, tuple[float, float, float]], seeds=range(1, 9),
-              noise: float = 1.0, **kwargs) -> Path:
-    """A task folder: {variant: (performance mean, |w| scale, wall time)} × seeds."""
-    for index, (label, (mean, scale, wall)) in enumerate(sorted(spec.items())):
-        rng = np.random.default_rng(100 + index)
-        for seed in seeds:
-            write_run(root / label, seed, label, mean + noise * rng.normal(),
-                      scale * (1.0 + 0.1 * rng.normal()), wall_time=wall + rng.uniform(),
-                      **kwargs)
-    return root
 
 
 SPEC = {  # CMA-ES_s is far better than CMA-ES; sNES_s is indistinguishable from sNES.
@@ -120,7 +75,7 @@ def test_performance_table_marks_best_significance_and_counts(hopper, hopper_ana
     performance = analysis.tables[0]
     cells = {row: performance.cells[(row, "hopper")] for row in performance.rows}
     assert cells["CMA-ES_s"].bold and not any(c.bold for r, c in cells.items() if r != "CMA-ES_s")
-    assert cells["CMA-ES_s"].mark == tables.UP  # 30 ± 1 against 10 ± 1, 8 seeds each
+    assert cells["CMA-ES_s"].mark == tables.BETTER  # 30 ± 1 against 10 ± 1, 8 seeds each
     assert cells["sNES_s"].mark == ""  # 20.2 against 20.0 with noise 1
     assert all(cell.n == 8 for cell in cells.values())
     # The mark agrees with the direct Kruskal–Wallis + Dunn computation.
@@ -134,7 +89,8 @@ def test_performance_table_marks_best_significance_and_counts(hopper, hopper_ana
     assert "Holm correction" in text
     param_size = analysis.tables[1]
     assert param_size.cells[("CMA-ES_s", "hopper")].bold  # smallest |w|
-    assert param_size.cells[("CMA-ES_s", "hopper")].mark == tables.DOWN
+    assert param_size.cells[("CMA-ES_s", "hopper")].mark == tables.BETTER  # smaller |w|
+    assert "smaller counts as better" in param_size.caption
 
 
 def test_two_variants_use_mann_whitney(tmp_path):
@@ -161,6 +117,26 @@ def test_rosenbrock_uses_frosen_lower_is_better(tmp_path):
     cells = analysis.tables[0].cells
     assert cells[("CMA-ES", "rosenbrock")].bold
     assert cells[("HC", "rosenbrock")].value == pytest.approx(0.24 * 1.1)
+
+
+def test_marks_mean_better_or_worse_in_the_direction_of_each_column(tmp_path):
+    """Lower F_rosen, smaller |w| and shorter runs are better: ↑ marks them."""
+    root = tmp_path / "rosenbrock"
+    for seed in range(1, 6):
+        for label, frosen, scale, wall in (("CMA-ES", 1.0, 1.0, 10.0),
+                                           ("CMA-ES_s", 1e-6, 3.0, 5.0)):
+            write_run(root / label, seed, label, -frosen * seed, scale * (1 + 0.01 * seed),
+                      wall_time=wall + seed / 100, extras={"frosen": frosen * seed})
+    analysis = tables.analyse(results.load_tasks([root]))
+    performance, param_size, runtime = (table.cells[("CMA-ES_s", "rosenbrock")]
+                                        for table in analysis.tables[:3])
+    assert performance.mark == tables.BETTER  # lower F_rosen
+    assert param_size.mark == tables.WORSE  # larger |w|
+    assert runtime.mark == tables.BETTER  # shorter
+    lines = tables.to_csv(analysis.tables[0]).splitlines()
+    assert lines[2].endswith(",better") and "lower is better (↑: significantly lower)" in \
+        analysis.tables[0].caption
+    assert "higher/lower" not in tables.to_markdown(analysis)
 
 
 def test_spearman_table_matches_scipy(hopper, hopper_analysis):
@@ -264,16 +240,32 @@ def test_hold_on_grid_holds_the_last_record():
     np.testing.assert_array_equal(held, [np.nan, 1.0, 2.0, 2.0, 3.0])
 
 
-def test_convergence_curves_average_the_held_runs(tmp_path):
-    task_folder = make_task(tmp_path / "t", {"sNES": (10.0, 1.0, 1.0)}, seeds=(1, 2, 3))
+def test_convergence_curves_are_the_median_and_quartiles_of_the_held_runs(tmp_path):
+    task_folder = make_task(tmp_path / "t", {"sNES": (10.0, 1.0, 1.0)}, seeds=(1, 2, 3, 4))
     task = results.load_tasks([task_folder])[0]
     grid, curves = plots.convergence_curves(task, results.FITNESS, points=11)
     curve = curves["sNES"]
-    assert curve.runs == 3 and grid[-1] == 10000.0
+    assert curve.runs == 4 and grid[-1] == 10000.0
     finals = [run.bestgfit for run in task.variants[0].runs]
-    assert curve.mean[-1] == pytest.approx(np.mean(finals))
-    assert curve.std[-1] == pytest.approx(np.std(finals)) and curve.minimum[-1] == min(finals)
-    assert np.isnan(curve.mean[0])  # no run has a record at 0 steps
+    assert curve.median[-1] == pytest.approx(np.median(finals))
+    assert curve.q25[-1] == pytest.approx(np.percentile(finals, 25))
+    assert curve.q75[-1] == pytest.approx(np.percentile(finals, 75))
+    assert np.isnan(curve.median[0]) and np.isnan(curve.q25[0])  # no record at 0 steps
+
+
+def test_convergence_curves_on_a_log_axis_take_percentiles_of_log10(tmp_path):
+    """Zeros are raised to the floor, and the quartiles interpolate between decades."""
+    root = tmp_path / "rosenbrock"
+    for seed, frosen in enumerate((0.0, 1e-20, 1e-10, 1.0), start=1):
+        write_run(root / "CMA-ES", seed, "CMA-ES", -frosen, 1.0, extras={"frosen": frosen})
+    task = results.load_tasks([root])[0]
+    _, curves = plots.convergence_curves(task, results.ROSENBROCK, points=5, log_scale=True,
+                                         floor=1e-21)
+    curve = curves["CMA-ES"]
+    logs = np.log10([1e-21, 1e-20, 1e-10, 1.0])
+    assert curve.median[-1] == pytest.approx(10 ** np.median(logs))
+    assert curve.q25[-1] == pytest.approx(10 ** np.percentile(logs, 25))
+    assert np.isnan(curve.median[0])  # NaN stays NaN: it is not raised to the floor
 
 
 def test_plotstat_and_plotave(tmp_path, capsys):
@@ -353,7 +345,8 @@ def test_pairwise_mann_whitney_option_marks_against_the_base(hopper, tmp_path):
     task = results.load_tasks([hopper])[0]
     values = {v.label: [r.bestgfit for r in v.runs] for v in task.variants}
     p = stats.mann_whitney(values["CMA-ES_s"], values["CMA-ES"])[1]
-    assert analysis.tables[0].cells[("CMA-ES_s", "hopper")].mark == (tables.UP if p < 0.05 else "")
+    assert analysis.tables[0].cells[("CMA-ES_s", "hopper")].mark == (tables.BETTER if p < 0.05
+                                                                      else "")
     assert "uncorrected" in analysis.tables[0].caption
     assert {(r.a, r.b) for r in analysis.pairs_vs_base} == {("CMA-ES_s", "CMA-ES"),
                                                             ("sNES_s", "sNES")}
