@@ -67,6 +67,9 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     parser.add_argument("--variants", metavar="LIST",
                         help="'all' (the paper's 12 variants) or labels such as "
                         "CMA-ES,CMA-ES_s,sNES_swd,hillclimber; one subfolder of -o each")
+    parser.add_argument("--array-index", type=int, metavar="I",
+                        help="run only cell I (from 0) of the variants × seeds grid, seed-major: "
+                        "one job-array task each (see docs/cluster.md)")
     parser.add_argument("-q", "--quiet", action="store_true",
                         help="print only the first and last progress line of each run")
     return parser.parse_args(argv)
@@ -156,6 +159,9 @@ def do_evolve(args: argparse.Namespace, exp, stop: StopFlag) -> int:
     variants = (runner.parse_variants(args.variants, exp) if args.variants
                 else [(None, exp)])
     seeds = list(range(args.seed, args.seed + args.nreplications))
+    if args.array_index is not None:  # one cell of the grid: a job-array task
+        v, s = runner.grid_cell(args.array_index, len(variants), len(seeds))
+        variants, seeds = [variants[v]], [seeds[s]]
     targets = [(label, variant, folder / label if label else folder)
                for label, variant in variants]
     for _label, variant, target in targets:  # every check before anything is written

@@ -23,7 +23,7 @@ from .evaluation import Evaluator, SerialEvaluator
 from .evaluators import create_evaluator
 from .evoalgo import Progress, Run, RunSummary, step_budget
 
-__all__ = ["PostEvaluation", "RunOutcome", "describe", "evolve", "load_genome",
+__all__ = ["PostEvaluation", "RunOutcome", "describe", "evolve", "grid_cell", "load_genome",
            "parse_variants", "post_evaluate", "preflight", "write_experiment_ini"]
 
 
@@ -51,6 +51,22 @@ def parse_variants(text: str, exp: Experiment) -> list[tuple[str, Experiment]]:
                               err.option) from None
         out.append((variant_label(variant.algo, variant.algo_opts), variant))
     return out
+
+
+def grid_cell(index: int, n_variants: int, n_seeds: int) -> tuple[int, int]:
+    """Cell ``index`` of the variants × seeds grid as (variant position, seed position).
+
+    One job-array task per cell, seed-major: cells 0 … n_variants − 1 are the first seed of
+    every variant, the next n_variants the second seed, and so on, so a study whose array
+    is cut short holds as many seeds of every variant.  Raises ValueError outside
+    0 … n_variants × n_seeds − 1.
+    """
+    cells = n_variants * n_seeds
+    if not 0 <= index < cells:
+        raise ValueError(f"--array-index {index}: outside the grid of {n_variants} "
+                         f"variant(s) × {n_seeds} seed(s); allowed 0 to {cells - 1}")
+    seed, variant = divmod(index, n_variants)
+    return variant, seed
 
 
 def _loop_only(exp: Experiment) -> Experiment:
