@@ -4,7 +4,11 @@ Sections:
 
 * ``[EXP]``    – ``environment`` (required) and ``algo`` (declared here);
 * ``[ALGO]``   – the generation loop's options (:data:`LOOP_OPTIONS`: ``maxmsteps``,
-  ``statinterval``, ``saveeach``) plus the chosen strategy's own options;
+  ``statinterval``, ``saveeach``) plus the chosen strategy's own options; an option that
+  only other registered algorithms declare is accepted, validated as they declare it, and
+  not used (:attr:`Experiment.unused_opts`), so flipping ``algo =`` in a file is enough;
+  a strategy may refuse values it cannot honour (:class:`~evorobotpy3.strategies.strategy.
+  ForeignOption`, e.g. ``symmetric = 1`` for the hill climber);
 * ``[POLICY]`` – the network/rollout options the chosen task accepts;
 * ``[ENV]``    – the options the chosen task declares.
 
@@ -25,7 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from .options import ConfigError, Option, suggest
-from .registry import get_strategy, get_task_spec
+from .registry import get_strategy, get_task_spec, strategy_names
 from .strategies.strategy import Strategy
 from .task import Task, TaskSpec
 
@@ -74,6 +78,8 @@ class Experiment:
     policy_opts: dict[str, Any]
     env_opts: dict[str, Any]
     sources: dict[tuple[str, str], str] = field(default_factory=dict)
+    #: [ALGO] values given for options of other algorithms, which this one does not use
+    unused_opts: dict[str, Any] = field(default_factory=dict)
 
     def build_task(self) -> Task:
         """Construct the task; a ConfigError from the task is located in this file."""
@@ -95,11 +101,29 @@ class Experiment:
         except ConfigError as err:
             raise err.located(file=self.path, section="ALGO") from None
 
+    def resolved_strategy_options(self, nparams: int) -> dict[str, Any]:
+        """The strategy's options with the values it uses for ``nparams`` parameters
+        (automatic settings replaced by the numbers computed; see
+        :meth:`Strategy.resolved_options`)."""
+        try:
+            return self.strategy_cls.resolved_options(nparams, self.strategy_opts)
+        except ConfigError as err:
+            raise err.located(file=self.path, section="ALGO") from None
+
+    def unused_reason(self, name: str) -> str:
+        """Why the [ALGO] option ``name`` of :attr:`unused_opts` is not used."""
+        rule = self.strategy_cls.foreign_options.get(name)
+        owners = ", ".join(_owners(self.strategy_cls).get(name, ()))
+        reason = f"an option of {owners}" if owners else "an option of another algorithm"
+        return f"{reason}; {rule.note}" if rule is not None else reason
+
     def settings(self) -> dict[str, Any]:
         """Every resolved value that decides the numbers of a run, as ``"[SECTION] name"``
         → value.  Options that only decide how long a run goes or how often it is saved
         (:data:`RUN_LENGTH_OPTIONS`) are left out: changing them keeps a checkpoint
-        resumable (``--resume`` with a larger ``maxmsteps`` extends a finished run)."""
+        resumable (``--resume`` with a larger ``maxmsteps`` extends a finished run).  So are
+        the options of other algorithms (:attr:`unused_opts`): they change no number, so
+        adding or removing such a line keeps a checkpoint resumable too."""
         out: dict[str, Any] = {"[EXP] environment": self.environment, "[EXP] algo": self.algo}
         for section, values in (("ALGO", self.algo_opts), ("POLICY", self.policy_opts),
                                 ("ENV", self.env_opts)):
@@ -114,14 +138,35 @@ class Experiment:
         return hashlib.sha256(payload.encode()).hexdigest()[:16]
 
     def with_algo(self, algo_overrides: dict[str, Any], algo: str | None = None) -> Experiment:
-        """A copy with other [ALGO] values (used by the variant grid); values are validated."""
+        """A copy with other [ALGO] values (used by the variant grid); values are validated.
+
+        With another ``algo``, the values given in the file (and the unused ones) are
+        sorted again as a file with that ``algo =`` line would sort them: the new
+        algorithm's own options take them, the others become unused, and the options the
+        file did not give take the new algorithm's defaults."""
         strategy_cls = get_strategy(algo) if algo else self.strategy_cls
         schema = _algo_schema(strategy_cls)
         opts = {o.name: o.default for o in schema.values()}
-        sources = dict(self.sources)
-        for name, value in self.algo_opts.items():
+        sources = {k: v for k, v in self.sources.items() if k[0] != "ALGO"}
+        sources.update({("ALGO", name): "default" for name in schema})
+        if strategy_cls is self.strategy_cls:
+            given = dict(self.algo_opts)
+            unused = dict(self.unused_opts)
+            sources.update({k: v for k, v in self.sources.items() if k[0] == "ALGO"})
+        else:
+            given = {k: v for k, v in {**self.unused_opts, **self.algo_opts}.items()
+                     if self.sources.get(("ALGO", k), "default") != "default"}
+            unused = {}
+        foreign = _owners(strategy_cls, declarations=True)
+        for name, value in given.items():
             if name in schema:
                 opts[name] = value
+            elif name in foreign:
+                unused[name] = _foreign_value(strategy_cls, name, value, foreign[name],
+                                              self.path)
+            else:
+                continue
+            sources[("ALGO", name)] = self.sources.get(("ALGO", name), "file")
         for name, value in algo_overrides.items():
             if name not in schema:
                 raise ConfigError(f"unknown option{suggest(name, schema)}", self.path, "ALGO",
@@ -131,10 +176,11 @@ class Experiment:
             except ConfigError as err:
                 raise err.located(self.path, "ALGO", name) from None
             opts[name] = value
+            unused.pop(name, None)
             sources[("ALGO", name)] = "variant"
         return Experiment(self.path, self.environment, strategy_cls.name, strategy_cls,
                           self.task_spec, opts, dict(self.policy_opts), dict(self.env_opts),
-                          sources)
+                          sources, unused)
 
 
 def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
@@ -167,6 +213,55 @@ def _algo_schema(strategy_cls: type[Strategy]) -> dict[str, Option]:
     return schema
 
 
+def _owners(strategy_cls: type[Strategy], declarations: bool = False) -> dict[str, list[Any]]:
+    """The [ALGO] options that other registered algorithms declare and ``strategy_cls``
+    does not: name → the algorithms' names (or, with ``declarations``, (name, Option)
+    pairs), in registry order."""
+    own = set(_algo_schema(strategy_cls))
+    out: dict[str, list[Any]] = {}
+    for algo in strategy_names():
+        other = get_strategy(algo)
+        if other is strategy_cls:
+            continue
+        for opt in other.options:
+            if opt.name not in own:
+                out.setdefault(opt.name, []).append((other.name, opt) if declarations
+                                                    else other.name)
+    return out
+
+
+def _typed(opt: Option, value: Any) -> Any:
+    """``value`` (the text of an .ini line, or a typed value) parsed and validated."""
+    if isinstance(value, str):
+        return opt.parse(value)
+    opt.validate(value)
+    return value
+
+
+def _foreign_value(strategy_cls: type[Strategy], name: str, value: Any,
+                   owners: list[tuple[str, Option]], path: str) -> Any:
+    """An [ALGO] value of an option of other algorithms: valid as one of them declares it,
+    and one that ``strategy_cls`` can run with (its :attr:`Strategy.foreign_options`)."""
+    algos = ", ".join(algo for algo, _ in owners)
+    first_error: ConfigError | None = None
+    for _algo, opt in owners:
+        try:
+            parsed = _typed(opt, value)
+            break
+        except ConfigError as err:
+            first_error = first_error or err
+    else:
+        assert first_error is not None
+        raise ConfigError(f"{first_error.message} (an option of {algos}; "
+                          f"{strategy_cls.name} does not use it)", path, "ALGO", name)
+    rule = strategy_cls.foreign_options.get(name)
+    if rule is not None and rule.accepts is not None and parsed not in rule.accepts:
+        fix = " or ".join(f"{name} = {v}" for v in rule.accepts)
+        raise ConfigError(f"{name} = {parsed} is an option of {algos}; {rule.note}: set {fix} "
+                          f"or remove the line, or choose one of {algos}", path, "ALGO", name)
+    return parsed
+
+
 def _read(path: Path) -> configparser.ConfigParser:
     parser = configparser.ConfigParser(interpolation=None, inline_comment_prefixes=("#", ";"),
                                        strict=True, empty_lines_in_values=False)
@@ -195,31 +290,40 @@ def _read(path: Path) -> configparser.ConfigParser:
 
 def _parse_section(parser: configparser.ConfigParser, path: str, section: str,
                    schema: dict[str, Option], sources: dict[tuple[str, str], str],
-                   context: str) -> dict[str, Any]:
+                   context: str, others: frozenset[str] = frozenset()
+                   ) -> tuple[dict[str, Any], dict[str, str]]:
+    """The section's values (defaults filled in), and the texts of the names in
+    ``others`` (known elsewhere, handled by the caller)."""
     values = {name: opt.default for name, opt in schema.items()}
+    extra: dict[str, str] = {}
     for name in schema:
         sources[(section, name)] = "default"
     if not parser.has_section(section):
-        return values
-    by_lower = {n.lower(): n for n in schema}  # names match whatever their case
+        return values, extra
+    by_lower = {n.lower(): n for n in [*others, *schema]}  # names match whatever their case
     given: set[str] = set()
     for raw_name, text in parser.items(section):
         name = by_lower.get(raw_name.lower(), raw_name)
         if name in given:
             raise ConfigError("option given twice (names ignore case)", path, section, name)
         given.add(name)
+        if name in others and name not in schema:
+            extra[name] = text
+            sources[(section, name)] = "file"
+            continue
         if name not in schema:
             if not schema:
                 raise ConfigError(f"unknown option: {context} takes no [{section}] options",
                                   path, section, name)
-            raise ConfigError(f"unknown option{suggest(name, schema)}; {context} accepts: "
+            hint = suggest(name, schema) or suggest(name, others)
+            raise ConfigError(f"unknown option{hint}; {context} accepts: "
                               + ", ".join(schema), path, section, name)
         try:
             values[name] = schema[name].parse(text)
         except ConfigError as err:
             raise err.located(path, section, name) from None
         sources[(section, name)] = "file"
-    return values
+    return values, extra
 
 
 def load_experiment(name: str, search_dirs: Iterable[Path] = ()) -> Experiment:
@@ -232,8 +336,8 @@ def load_experiment(name: str, search_dirs: Iterable[Path] = ()) -> Experiment:
             raise ConfigError(f"unknown section [{section}]{suggest(section, SECTIONS)}; "
                               f"allowed: {', '.join(SECTIONS)}", file=spath)
     sources: dict[tuple[str, str], str] = {}
-    exp = _parse_section(parser, spath, "EXP", {o.name: o for o in EXP_OPTIONS}, sources,
-                         "the experiment")
+    exp, _ = _parse_section(parser, spath, "EXP", {o.name: o for o in EXP_OPTIONS}, sources,
+                            "the experiment")
     if not exp["environment"]:
         raise ConfigError("missing: every experiment must name its environment", spath, "EXP",
                           "environment")
@@ -245,16 +349,21 @@ def load_experiment(name: str, search_dirs: Iterable[Path] = ()) -> Experiment:
         spec = get_task_spec(exp["environment"])
     except ConfigError as err:
         raise err.located(file=spath) from None
-    algo_opts = _parse_section(parser, spath, "ALGO", _algo_schema(strategy_cls), sources,
-                               f"algorithm {strategy_cls.name}")
-    policy_opts = _parse_section(parser, spath, "POLICY",
-                                 {o.name: o for o in spec.policy_options}, sources,
-                                 f"environment {exp['environment']}")
+    foreign = _owners(strategy_cls, declarations=True)
+    algo_opts, foreign_texts = _parse_section(parser, spath, "ALGO", _algo_schema(strategy_cls),
+                                              sources, f"algorithm {strategy_cls.name}",
+                                              frozenset(foreign))
+    unused = {name: _foreign_value(strategy_cls, name, text, foreign[name], spath)
+              for name, text in foreign_texts.items()}
+    policy_opts, _ = _parse_section(parser, spath, "POLICY",
+                                    {o.name: o for o in spec.policy_options}, sources,
+                                    f"environment {exp['environment']}")
     if spec.free_env_options:
         env_opts = dict(parser.items("ENV")) if parser.has_section("ENV") else {}
         sources.update({("ENV", k): "file" for k in env_opts})
     else:
-        env_opts = _parse_section(parser, spath, "ENV", {o.name: o for o in spec.env_options},
-                                  sources, f"environment {exp['environment']}")
+        env_opts, _ = _parse_section(parser, spath, "ENV",
+                                     {o.name: o for o in spec.env_options}, sources,
+                                     f"environment {exp['environment']}")
     return Experiment(spath, exp["environment"], strategy_cls.name, strategy_cls, spec,
-                      algo_opts, policy_opts, env_opts, sources)
+                      algo_opts, policy_opts, env_opts, sources, unused)

@@ -40,7 +40,14 @@ def render_options_reference(tasks: Iterable[str] | None = None) -> str:
            "error naming the file, section and option.", "",
            "## [EXP]", ""]
     out += _table(EXP_OPTIONS)
-    out += ["## [ALGO]", "", "Options of the generation loop, valid for every algorithm:", ""]
+    out += ["## [ALGO]", "",
+            "An option that only other algorithms declare is accepted, checked as they "
+            "declare it, and not used (`--info` lists it under \"not used by\"; it is not "
+            "part of the settings a checkpoint is bound to), so changing `algo =` alone is "
+            "enough.  An algorithm refuses, in one line naming the option's algorithms, a "
+            "value it cannot honour: the hill climber takes `symmetric` and `wdecay` only "
+            "as 0.  OpenAI-ES always samples mirrored pairs: `symmetric` is not used.", "",
+            "Options of the generation loop, valid for every algorithm:", ""]
     out += _table(LOOP_OPTIONS)
     for name in sorted(registry.strategy_names(), key=str.lower):
         cls = registry.get_strategy(name)

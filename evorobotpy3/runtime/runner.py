@@ -23,7 +23,7 @@ from .evaluation import Evaluator, SerialEvaluator
 from .evaluators import create_evaluator
 from .evoalgo import Progress, Run, RunSummary, step_budget
 
-__all__ = ["PostEvaluation", "RunOutcome", "describe", "evolve", "load_genome",
+__all__ = ["PostEvaluation", "RunOutcome", "describe", "evolve", "format_value", "load_genome",
            "parse_variants", "post_evaluate", "preflight", "write_experiment_ini"]
 
 
@@ -61,11 +61,13 @@ def _loop_only(exp: Experiment) -> Experiment:
 
 
 def describe(exp: Experiment, task: Task) -> list[str]:
-    """The resolved experiment, for ``--info``."""
+    """The resolved experiment, for ``--info``: every option, where its value came from,
+    and, for an automatic setting, the value used (``samplesize 0 -> 26``)."""
     lines = [f"experiment   {exp.path}", f"environment  {exp.environment}"]
     lines += [f"             {line}" for line in task.describe()]
     lines.append(f"parameters   {task.nparams}")
     k = exp.strategy_cls.evaluations_per_generation(task.nparams, exp.strategy_opts)
+    used = exp.resolved_strategy_options(task.nparams)
     lines.append(f"algorithm    {exp.algo} ({variant_label(exp.algo, exp.algo_opts)})")
     for section, values in (("ALGO", exp.algo_opts), ("POLICY", exp.policy_opts),
                             ("ENV", exp.env_opts)):
@@ -73,13 +75,27 @@ def describe(exp: Experiment, task: Task) -> list[str]:
             continue
         lines.append(f"[{section}]")
         for name, value in values.items():
-            lines.append(f"  {name:<20} {value!s:<14} ({exp.sources.get((section, name), '?')})")
+            shown = f"{value!s}"
+            if section == "ALGO" and name in used and used[name] != value:
+                shown += f" -> {format_value(used[name])}"
+            lines.append(f"  {name:<20} {shown:<14} ({exp.sources.get((section, name), '?')})")
+        if section == "ALGO" and exp.unused_opts:
+            lines.append(f"  not used by {exp.algo}:")
+            for name, value in exp.unused_opts.items():
+                lines.append(f"  {name:<20} {value!s:<14} "
+                             f"({exp.sources.get(('ALGO', name), '?')}; "
+                             f"{exp.unused_reason(name)})")
     budget = step_budget(exp)
     lines.append(f"evaluations  {k} per generation x {task.episodes} episode(s), "
                  f"post-evaluation {task.pepisodes} episode(s)")
     lines.append(f"budget       {budget} environment steps "
                  f"(maxmsteps {exp.algo_opts['maxmsteps']})")
     return lines
+
+
+def format_value(value: object) -> str:
+    """A resolved option value for people: floats with 6 significant digits."""
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
 
 
 @dataclass

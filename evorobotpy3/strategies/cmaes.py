@@ -150,6 +150,11 @@ class CMAES(GaussianES):
         self.eigen_generation = 0
         self.steps = np.zeros((self.lam, d))
 
+    def _computed_options(self) -> dict[str, Any]:
+        return {**super()._computed_options(), "mu": self.mu, "cs": self.cs,
+                "damps": self.damps, "cc": self.cc, "c1": self.c1, "cmu": self.cmu,
+                "eigen_gap": float(self.eigen_every)}
+
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         z = gaussian_directions(rng, self.lam, self.d)
         self.steps = (z * self.D) @ self.B.T          # rows B D z_j

@@ -48,6 +48,9 @@ class GaussianES(Strategy):
     def center(self) -> np.ndarray:
         return self.theta
 
+    def _computed_options(self) -> dict[str, Any]:
+        return {"samplesize": self.lam}
+
     def _candidates(self, directions: np.ndarray, steps: np.ndarray,
                     scale: float | np.ndarray) -> np.ndarray:
         """Record the pending ask and return θ + scale·(±)steps (mirrored pairs adjacent)."""

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..options import Option
 from .sampling import pair_seed_ids
-from .strategy import Strategy
+from .strategy import ForeignOption, Strategy
 
 __all__ = ["HillClimber"]
 
@@ -41,6 +41,11 @@ class HillClimber(Strategy):
                "same seed (noisy tasks); 0 = keep the parents' fitness", choices=(0, 1)),
     )
     state_fields = ("parents", "parent_fitness", "_children", "_phase")
+    foreign_options = {
+        "symmetric": ForeignOption("the hill climber has no symmetric sampling", accepts=(0,)),
+        "wdecay": ForeignOption("the hill climber has no weight decay", accepts=(0,)),
+        "samplesize": ForeignOption("the hill climber's population is popsize"),
+    }
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)

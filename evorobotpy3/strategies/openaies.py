@@ -1,11 +1,15 @@
 """OpenAI-ES (Salimans et al. 2017) as evorobotpy runs it.
 
 Per generation, ``samplesize`` directions ε_b ~ N(0, I) give the mirrored candidates
-θ + σε_b and θ − σε_b (adjacent rows, sharing one episode seed).  Fitnesses are turned
-into centred ranks over all 2B candidates (rank r of 0..2B−1, ties broken by index, gets
-r/(2B−1) − ½), the gradient estimate is g = Σ_b (u_b⁺ − u_b⁻)·ε_b / (2B) – not divided by
-σ, the scale being absorbed by Adam as in the Salimans et al. code – and Adam (β1 0.9,
-β2 0.999, ε 1e-8, bias-corrected step α·√(1−β2ᵗ)/(1−β1ᵗ)) descends on −g.
+θ + σε_b and θ − σε_b (adjacent rows, sharing one episode seed); ``samplesize = 0`` takes
+the λ = 4 + ⌊3 ln d⌋ of CMA-ES, sNES and xNES, so a file flipped from one of their ``_s``
+variants spends the same evaluations per generation.  The sampling is always mirrored:
+``symmetric`` (an option of the other ESs) is accepted with either value and not used.
+Fitnesses are turned into centred ranks over all 2B candidates (rank r of 0..2B−1, ties
+broken by index, gets r/(2B−1) − ½), the gradient estimate is
+g = Σ_b (u_b⁺ − u_b⁻)·ε_b / (2B) – not divided by σ, the scale being absorbed by Adam as in
+the Salimans et al. code – and Adam (β1 0.9, β2 0.999, ε 1e-8, bias-corrected step
+α·√(1−β2ᵗ)/(1−β1ᵗ)) descends on −g.
 
 Weight decay (``wdecay = 1``) is applied the way evorobotpy's OpenAI-ES applies it – the
 implementation the paper's decay factor comes from: 0.005·θ is *added to the vector fed to
@@ -21,8 +25,9 @@ from typing import Any
 import numpy as np
 
 from ..options import Option
+from .esoptions import sample_count
 from .sampling import WEIGHT_DECAY, gaussian_directions, mirror, pair_seed_ids
-from .strategy import Strategy
+from .strategy import ForeignOption, Strategy
 
 __all__ = ["OpenAIES", "centered_ranks"]
 
@@ -40,8 +45,10 @@ class OpenAIES(Strategy):
 
     name = "OpenAI-ES"
     options = (
-        Option("samplesize", int, 20, "number of mirrored pairs per generation "
-               "(2 × samplesize evaluations)", low=1),
+        Option("samplesize", int, 20, "directions per generation, each evaluated as a "
+               "mirrored pair (2 × samplesize evaluations); 0 = 4 + floor(3 ln d), the λ of "
+               "CMA-ES, sNES and xNES (Table 6)", low=0,
+               allowed="0 (auto) or an integer >= 1"),
         Option("noisestddev", float, 0.02, "perturbation standard deviation σ", low=0.0,
                low_open=True),
         Option("stepsize", float, 0.01, "Adam learning rate α", low=0.0, low_open=True),
@@ -54,10 +61,12 @@ class OpenAIES(Strategy):
         Option("epsilon", float, 1e-8, "Adam ε", low=0.0, low_open=True),
     )
     state_fields = ("theta", "adam_m", "adam_v", "t", "_directions")
+    foreign_options = {"symmetric": ForeignOption(
+        "OpenAI-ES always evaluates mirrored pairs (symmetric sampling is its only mode)")}
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
-        self.pairs = int(self.opts["samplesize"])
+        self.pairs = sample_count(self.d, self.opts["samplesize"])
         self.sigma = float(self.opts["noisestddev"])
         self.theta = self.x0.copy()
         self.adam_m = np.zeros(self.d)
@@ -67,11 +76,14 @@ class OpenAIES(Strategy):
 
     @classmethod
     def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any] | None = None) -> int:
-        return 2 * int(cls.resolve(opts)["samplesize"])
+        return 2 * sample_count(d, cls.resolve(opts)["samplesize"])
 
     @property
     def center(self) -> np.ndarray:
         return self.theta
+
+    def _computed_options(self) -> dict[str, Any]:
+        return {"samplesize": self.pairs}
 
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         self._directions = gaussian_directions(rng, self.pairs, self.d)

@@ -64,6 +64,9 @@ class SNES(GaussianES):
         self.utility_offset = offset(self.k)
         self.sigma = np.full(self.d, float(o["sigma0"]))
 
+    def _computed_options(self) -> dict[str, Any]:
+        return {**super()._computed_options(), "eta_sigma": self.eta_sigma}
+
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         s = gaussian_directions(rng, self.lam, self.d)
         return self._candidates(s, s, self.sigma)

@@ -19,13 +19,14 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ..options import ConfigError, Option, suggest
 
-__all__ = ["Strategy", "default_samplesize", "resolve_options"]
+__all__ = ["ForeignOption", "Strategy", "default_samplesize", "resolve_options"]
 
 
 def default_samplesize(d: int) -> int:
@@ -71,6 +72,21 @@ def resolve_options(algo: str, options: Sequence[Option],
     return resolved
 
 
+@dataclass(frozen=True)
+class ForeignOption:
+    """How a strategy treats an ``[ALGO]`` option that other algorithms declare and it does
+    not (so that flipping ``algo =`` in a file is enough).
+
+    ``note`` says why the option is not used (shown by ``--info``); ``accepts`` lists the
+    values the strategy can run with (``None``: any value the owners allow).  A value
+    outside ``accepts`` is an error naming the option's algorithms.  Options of other
+    algorithms a strategy does not list are accepted with any value and not used.
+    """
+
+    note: str
+    accepts: tuple[Any, ...] | None = None
+
+
 class Strategy(ABC):
     """Base class of all optimisers.
 
@@ -92,6 +108,9 @@ class Strategy(ABC):
     name: ClassVar[str] = ""
     options: ClassVar[tuple[Option, ...]] = ()
     state_fields: ClassVar[tuple[str, ...]] = ()
+    #: options of other algorithms this one does not use, when there is something to say
+    #: about them (see :class:`ForeignOption`)
+    foreign_options: ClassVar[Mapping[str, ForeignOption]] = {}
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         self.x0 = np.array(x0, dtype=np.float64)
@@ -106,6 +125,24 @@ class Strategy(ABC):
     def resolve(cls, opts: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """The resolved options (defaults filled in, values validated); raises ConfigError."""
         return resolve_options(cls.name, cls.options, opts)
+
+    @property
+    def resolved(self) -> dict[str, Any]:
+        """Every option with the value this strategy actually uses: an automatic setting
+        (``samplesize = 0``, a rate of 0, CMA-ES's -1 constants) replaced by the number
+        computed for this dimension, the others as given.  Subclasses report what they
+        computed in :meth:`_computed_options`, read from the attributes they use."""
+        return {**self.opts, **self._computed_options()}
+
+    def _computed_options(self) -> dict[str, Any]:
+        """Option name → the value used, for the options whose value is computed."""
+        return {}
+
+    @classmethod
+    def resolved_options(cls, d: int, opts: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """:attr:`resolved` of a strategy for a problem of dimension ``d`` (one is built
+        around the origin, so every value comes from the code that uses it)."""
+        return cls(np.zeros(int(d)), opts).resolved
 
     @classmethod
     @abstractmethod

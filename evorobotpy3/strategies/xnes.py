@@ -112,6 +112,10 @@ class XNES(GaussianES):
         self.B = np.eye(self.d)
         self.steps = np.zeros((self.lam, self.d))
 
+    def _computed_options(self) -> dict[str, Any]:
+        return {**super()._computed_options(), "eta_sigma": self.eta_sigma,
+                "eta_B": self.eta_B}
+
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         s = gaussian_directions(rng, self.lam, self.d)
         self.steps = s @ self.B.T                         # rows B s_j

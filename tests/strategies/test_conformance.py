@@ -132,3 +132,36 @@ def test_the_search_improves_a_sphere(name):
     start = sphere(es.center)
     run(es, 60)
     assert sphere(es.center) > start
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_resolved_options_are_complete_valid_settings(name):
+    """``resolved`` names every option; a computed value is itself a valid setting, and the
+    classmethod gives what an instance reports."""
+    cls = get_strategy(name)
+    es = make(name)
+    assert list(es.resolved) == [o.name for o in cls.options]
+    cls.resolve(es.resolved)  # raises if a computed value were out of its option's range
+    assert cls.resolved_options(D, {}) == es.resolved
+
+
+def test_resolved_values_are_the_ones_the_strategies_use():
+    from evorobotpy3.strategies.cmaes import cma_constants
+    from evorobotpy3.strategies.strategy import default_samplesize
+
+    d = 50
+    lam = default_samplesize(d)
+    cma = CMAES(np.zeros(d), {"symmetric": 1, "cs": 0.3})
+    used = cma.resolved
+    assert used["samplesize"] == lam == 15 and used["mu"] == lam  # μ = half of 2λ
+    assert used["cs"] == 0.3 and cma.opts["cs"] == 0.3  # a given value stays as given
+    consts = cma_constants(d, cma.mueff, cma.opts)
+    assert {k: used[k] for k in consts} == consts
+    assert used["eigen_gap"] == cma.eigen_every
+    snes = SNES(np.zeros(d)).resolved
+    assert snes["eta_sigma"] == 1.0 / d and snes["samplesize"] == lam
+    xnes = XNES(np.zeros(d), {"eta_B": 0.5}).resolved
+    assert xnes["eta_sigma"] == 1.0 / d and xnes["eta_B"] == 0.5
+    assert OpenAIES(np.zeros(d), {"samplesize": 0}).resolved["samplesize"] == lam
+    assert OpenAIES(np.zeros(d)).resolved["samplesize"] == 20
+    assert HillClimber(np.zeros(d)).resolved == HillClimber(np.zeros(d)).opts

@@ -279,7 +279,7 @@ def test_rank_values_ties_nan_and_fold():
 
 
 @pytest.mark.parametrize(("algo", "line", "option"), [
-    ("CMA-ES", "symmetric = 2", "symmetric"), ("xNES", "mu = 3", "mu"),
+    ("CMA-ES", "symmetric = 2", "symmetric"), ("xNES", "mu = -3", "mu"),
     ("CMA-ES", "mu = 40", "mu"), ("sNES", "eta_sigma = -1", "eta_sigma"),
 ])
 def test_bad_settings_exit_2_with_one_line(tmp_path, algo, line, option):
