@@ -158,12 +158,12 @@ def do_evolve(args: argparse.Namespace, exp, stop: StopFlag) -> int:
     seeds = list(range(args.seed, args.seed + args.nreplications))
     targets = [(label, variant, folder / label if label else folder)
                for label, variant in variants]
-    for _label, variant, target in targets:  # every check before anything is written
-        runner.preflight(variant, target, seeds, check_folder=IS_ROOT)
+    nparams = [runner.preflight(variant, target, seeds, check_folder=IS_ROOT)
+               for _label, variant, target in targets]  # every check before anything is written
     printer = ProgressPrinter(args.quiet)
-    for label, variant, target in targets:
+    for (label, variant, target), size in zip(targets, nparams, strict=True):
         if IS_ROOT:
-            runner.write_experiment_ini(variant, target)
+            runner.write_experiment_ini(variant, target, size)
         if label:
             print(f"=== {label} -> {target}", flush=True)
         for outcome in runner.evolve(variant, seeds, target, workers=args.workers,

@@ -6,6 +6,7 @@ Module map, from the command line down to a strategy's ``tell`` (arrows point on
                   runtime/evoalgo.py     the generation loop, written once: ask → evaluate → tell
                   runtime/evaluators.py  serial (evaluation.py), -w N (workers.py) or MPI (mpi.py)
                   runtime/runfiles.py    atomic run files and checkpoints, loaded without pickles
+                  runtime/provenance.py  versions, git commit and command line for runS.json
               ──► config.py              the .ini schema: [EXP] [ALGO] [POLICY] [ENV], loop options
                   registry.py            algo = … / environment = … name tables
                   optionsdoc.py          docs/options.md from the declarations

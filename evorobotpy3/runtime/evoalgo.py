@@ -34,6 +34,7 @@ from ..task import Task
 from ..variants import variant_label
 from . import runfiles
 from .evaluation import Evaluator, single_blas_thread
+from .provenance import provenance
 
 __all__ = ["CHECKPOINT_FORMAT", "NORM_EPISODE_SHARE", "Progress", "Run", "RunSummary",
            "step_budget"]
@@ -283,20 +284,27 @@ class Run:
         return f"{line} {extras}" if extras else line
 
     def summary_payload(self, elapsed: float, finished: bool) -> dict[str, Any]:
-        """Contents of runS<seed>.json."""
+        """Contents of runS<seed>.json: the settings as given (``options``) and as used
+        (``options_resolved``: automatic values replaced by the numbers computed), the
+        options of other algorithms that were not used, the counters, the outcome and the
+        provenance (versions, commit, command line)."""
         extras_text = self.task.fit_extras(self.bestfit, self.bestgfit).split()
         extras = {extras_text[i]: float(extras_text[i + 1])
                   for i in range(0, len(extras_text) - 1, 2)}
         return {
             "seed": self.seed, "environment": self.exp.environment, "algo": self.exp.algo,
             "variant": variant_label(self.exp.algo, self.exp.algo_opts),
-            "options": self.exp.algo_opts, "policy": self.exp.policy_opts,
+            "options": self.exp.algo_opts,
+            "options_resolved": {**self.exp.algo_opts, **self.strategy.resolved},
+            "options_not_used": self.exp.unused_opts,
+            "policy": self.exp.policy_opts,
             "env": self.exp.env_opts, "nparams": self.task.nparams,
             "generations": self.gen, "steps": self.steps, "budget": self.budget,
             "wall_time": round(elapsed, 3), "finished": finished,
             "bestfit": float(self.bestfit), "bestgfit": float(self.bestgfit),
             "invalid_episodes": self.invalid, "extras": extras,
-            "fingerprint": self.exp.fingerprint(), "ini": self.exp.path,
+            "fingerprint": self.exp.fingerprint(), "settings": self.exp.settings(),
+            "ini": self.exp.path, "provenance": provenance(),
         }
 
     # ----------------------------------------------------------------- the loop

@@ -128,10 +128,11 @@ def _finished(paths: runfiles.RunPaths, exp: Experiment) -> bool:
 
 
 def preflight(exp: Experiment, folder: Path, run_seeds: Sequence[int],
-              check_folder: bool = True) -> None:
+              check_folder: bool = True) -> int:
     """Everything that can fail before evolution starts, checked before anything is
     written: the task and the strategy can be built from the settings, and the output
     folder exists (it is created), is writable and has room for the runs' files.
+    Returns the number of parameters (for :func:`write_experiment_ini`).
 
     Raises ConfigError (settings) or ValueError (folder)."""
     task = exp.build_task()
@@ -140,6 +141,7 @@ def preflight(exp: Experiment, folder: Path, run_seeds: Sequence[int],
         run = Run(exp, task, run_seeds[0] if run_seeds else 1, folder, SerialEvaluator(task))
         if check_folder:
             runfiles.check_output_folder(folder, run.estimated_file_bytes() * len(pending))
+        return task.nparams
     finally:
         task.close()
 
@@ -267,20 +269,33 @@ def post_evaluate(exp: Experiment, task: Task, params: np.ndarray, run_seed: int
     return PostEvaluation([r.fitness for r in results], [r.steps for r in results])
 
 
-def write_experiment_ini(exp: Experiment, folder: Path) -> Path:
+def write_experiment_ini(exp: Experiment, folder: Path, nparams: int | None = None) -> Path:
     """Write the resolved experiment (every value, defaults included) as ``experiment.ini``.
 
     The file makes a result folder self-describing and re-runnable with ``-f``; an existing
-    one is left untouched.
+    one is left untouched.  With ``nparams``, each automatic setting carries the value used
+    as a comment (``samplesize = 0  # used: 26``); the options of other algorithms that the
+    file gave are kept as comments, since this algorithm does not use them.
     """
     target = Path(folder) / "experiment.ini"
     if target.exists():
         return target
-    lines = [f"# resolved from {exp.path} ({variant_label(exp.algo, exp.algo_opts)})",
+    used = exp.resolved_strategy_options(nparams) if nparams else {}
+    size = f"; {nparams} parameters" if nparams else ""
+    lines = [f"# resolved from {exp.path} ({variant_label(exp.algo, exp.algo_opts)}){size}",
              "[EXP]", f"environment = {exp.environment}", f"algo = {exp.algo}"]
     for section, values in (("ALGO", exp.algo_opts), ("POLICY", exp.policy_opts),
                             ("ENV", exp.env_opts)):
-        if values:
-            lines += ["", f"[{section}]"] + [f"{k} = {v}" for k, v in values.items()]
+        if not values:
+            continue
+        lines += ["", f"[{section}]"]
+        for name, value in values.items():
+            line = f"{name} = {value}"
+            if section == "ALGO" and name in used and used[name] != value:
+                line += f"  # used: {used[name]!r}"
+            lines.append(line)
+        if section == "ALGO" and exp.unused_opts:
+            lines.append(f"# not used by {exp.algo}:")
+            lines += [f"# {name} = {value}" for name, value in exp.unused_opts.items()]
     runfiles.write_text(target, "\n".join(lines) + "\n")
     return target
