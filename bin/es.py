@@ -158,7 +158,8 @@ def do_evolve(args: argparse.Namespace, exp, stop: StopFlag) -> int:
     seeds = list(range(args.seed, args.seed + args.nreplications))
     targets = [(label, variant, folder / label if label else folder)
                for label, variant in variants]
-    nparams = [runner.preflight(variant, target, seeds, check_folder=IS_ROOT)
+    nparams = [runner.preflight(variant, target, seeds, check_folder=IS_ROOT,
+                                resume=args.resume, force=args.force)
                for _label, variant, target in targets]  # every check before anything is written
     printer = ProgressPrinter(args.quiet)
     for (label, variant, target), size in zip(targets, nparams, strict=True):

@@ -21,7 +21,7 @@ from ..variants import PAPER_VARIANTS, parse_label, variant_label
 from . import runfiles
 from .evaluation import Evaluator, SerialEvaluator
 from .evaluators import create_evaluator
-from .evoalgo import Progress, Run, RunSummary, step_budget
+from .evoalgo import Progress, Run, RunSummary, _settings_change, step_budget
 
 __all__ = ["PostEvaluation", "RunOutcome", "describe", "evolve", "format_value", "load_genome",
            "parse_variants", "post_evaluate", "preflight", "write_experiment_ini"]
@@ -121,6 +121,51 @@ def _completed_steps(paths: runfiles.RunPaths, exp: Experiment) -> int | None:
     return None
 
 
+def existing_run_message(paths: runfiles.RunPaths, exp: Experiment) -> str:
+    """What the files already in ``paths`` hold, and what can be done with them: finished
+    or not, with the same settings as ``exp`` or which ones differ, and which of
+    ``--resume``, ``--force`` or another ``-o`` folder applies."""
+    where = f"{paths.folder}: seed {paths.seed}"
+    try:
+        payload = json.loads(paths.json.read_text(encoding="utf-8"))
+        payload = payload if isinstance(payload, dict) else {}
+    except (OSError, ValueError):
+        payload = {}
+    checkpoint: dict[str, np.ndarray] = {}
+    if paths.checkpoint.exists():
+        with contextlib.suppress(ValueError):
+            checkpoint = runfiles.load_checkpoint(paths.checkpoint)
+    fingerprint = payload.get("fingerprint", str(checkpoint.get("fingerprint", "")))
+    saved = payload.get("settings")
+    if saved is None and "settings" in checkpoint:
+        saved = str(checkpoint["settings"])
+    if not fingerprint:
+        return (f"{where} has files of an earlier run that cannot be read (no runS.json or "
+                f"checkpoint); use another -o folder, or --force to replace them")
+    same = fingerprint == exp.fingerprint()
+    change = "" if same else _settings_change(
+        saved if isinstance(saved, str) else json.dumps(saved or {}), exp.settings())
+    if payload.get("finished"):
+        done = int(payload.get("steps", 0))
+        if same:
+            return (f"{where} finished {done} steps with the same settings; maxmsteps now "
+                    f"asks for {step_budget(exp)}: use --resume to extend it, or --force to "
+                    "start it again")
+        return (f"{where} holds a finished run with other settings ({change}); use another "
+                "-o folder, or --force to replace it")
+    if not checkpoint:
+        return (f"{where} has an unfinished run without a usable checkpoint to resume from; "
+                "use another -o folder, or --force to start it again")
+    state = (f"generation {int(checkpoint['gen'])}, {int(checkpoint['steps'])} steps"
+             if "gen" in checkpoint and "steps" in checkpoint else "")
+    if same:
+        return (f"{where} has an unfinished run ({state}) with the same settings; use "
+                "--resume to continue it, or --force to start it again")
+    return (f"{where} has an unfinished run ({state}) with other settings ({change}); use "
+            "another -o folder, or --force to replace it (to continue it with --resume, "
+            "restore those settings)")
+
+
 def _finished(paths: runfiles.RunPaths, exp: Experiment) -> bool:
     """The run of ``paths`` is complete for ``exp`` (same settings, budget reached)."""
     steps = _completed_steps(paths, exp)
@@ -128,17 +173,22 @@ def _finished(paths: runfiles.RunPaths, exp: Experiment) -> bool:
 
 
 def preflight(exp: Experiment, folder: Path, run_seeds: Sequence[int],
-              check_folder: bool = True) -> int:
+              check_folder: bool = True, resume: bool = False, force: bool = False) -> int:
     """Everything that can fail before evolution starts, checked before anything is
-    written: the task and the strategy can be built from the settings, and the output
-    folder exists (it is created), is writable and has room for the runs' files.
+    written: the task and the strategy can be built from the settings, no seed's earlier
+    files would need ``resume`` or ``force`` that were not given, and the output folder
+    exists (it is created), is writable and has room for the runs' files.
     Returns the number of parameters (for :func:`write_experiment_ini`).
 
-    Raises ConfigError (settings) or ValueError (folder)."""
+    Raises ConfigError (settings, earlier files) or ValueError (folder)."""
     task = exp.build_task()
     try:
         pending = [s for s in run_seeds if not _finished(runfiles.RunPaths(folder, s), exp)]
         run = Run(exp, task, run_seeds[0] if run_seeds else 1, folder, SerialEvaluator(task))
+        for seed in pending:
+            paths = runfiles.RunPaths(folder, seed)
+            if not (resume or force) and any(p.exists() for p in paths.outputs):
+                raise ConfigError(existing_run_message(paths, exp))
         if check_folder:
             runfiles.check_output_folder(folder, run.estimated_file_bytes() * len(pending))
         return task.nparams
@@ -204,13 +254,7 @@ def _one_run(exp: Experiment, task: Task, fresh_state: dict, paths: runfiles.Run
             runfiles.remove_temporaries(output)
     started = any(p.exists() for p in paths.outputs)
     if started and not (resume or force):
-        done = _completed_steps(paths, exp)
-        if done is not None:
-            raise ConfigError(f"{folder}: seed {seed} finished {done} steps; "
-                              f"maxmsteps now asks for {step_budget(exp)}: use --resume to "
-                              "extend it or --force to start it again")
-        raise ConfigError(f"{folder}: seed {seed} has an unfinished run; use --resume "
-                          "to continue it or --force to start it again")
+        raise ConfigError(existing_run_message(paths, exp))
     if force and not resume and evaluator.is_root:
         for stale in paths.outputs:
             stale.unlink(missing_ok=True)
