@@ -175,7 +175,7 @@ def do_evolve(args: argparse.Namespace, exp, stop: StopFlag) -> int:
             if s is None:
                 continue
             print(f"Seed {s.seed}: {outcome.status} after {s.generations} generations, "
-                  f"{s.steps} steps, bestfit {s.bestfit:.4f} bestgfit {s.bestgfit:.4f}, "
+                  f"{s.steps} steps, bestfit {s.bestfit:.6g} bestgfit {s.bestgfit:.6g}, "
                   f"{s.wall_time:.1f} s, files in {target}", flush=True)
             if outcome.status == "interrupted":
                 return fail("interrupted; continue with the same command plus --resume",

@@ -28,7 +28,7 @@ import numpy as np
 
 from .. import seeds
 from ..config import Experiment
-from ..statrow import AVGFIT, BESTSAM, STAT_WIDTH, WEIGHTSIZE
+from ..statrow import AVGFIT, BESTSAM, STAT_WIDTH, WEIGHTSIZE, format_row
 from ..strategies.strategy import Strategy
 from ..task import Task
 from ..variants import variant_label
@@ -59,7 +59,11 @@ NORM_EPISODE_SHARE = 0.01
 
 @dataclass
 class Progress:
-    """What the loop reports after each generation (the bin/ script formats it)."""
+    """What the loop reports after each generation (the bin/ script formats it).
+
+    ``eta`` is the estimated time left in seconds (None until it can be estimated): the
+    steps left divided by the rate measured since the end of this session's first
+    generation, so start-up (process spawning, first compilations) is not counted."""
 
     seed: int
     gen: int
@@ -72,19 +76,25 @@ class Progress:
     weightsize: float
     elapsed: float
     invalid: int
+    eta: float | None = None
 
     def line(self) -> str:
-        """evorobotpy's progress line, plus elapsed time and an estimate of the time left."""
-        pct = 100.0 * self.steps / self.budget
-        eta = self.elapsed * (self.budget - self.steps) / self.steps if self.steps else 0.0
-        text = (f"Seed {self.seed} ({pct:.1f}%) gen {self.gen} msteps {self.steps // 1000000} "
-                f"bestfit {self.bestfit:.2f} bestgfit {self.bestgfit:.2f} "
-                f"bestsam {self.bestsam:.2f} avg {self.avgfit:.2f} "
-                f"weightsize {self.weightsize:.2f} elapsed {_hms(self.elapsed)} "
-                f"eta {_hms(max(eta, 0.0))}")
+        """evorobotpy's progress line (the fields of ``S<seed>.fit``), plus the elapsed time,
+        the estimate of the time left and, when there were any, the invalid episodes."""
+        row = np.array([self.steps, self.bestfit, self.bestgfit, self.bestsam, self.avgfit,
+                        self.weightsize])
+        eta = "-" if self.eta is None else _hms(max(self.eta, 0.0))
+        text = (f"{_head(self.seed, self.gen, self.steps, self.budget)} "
+                f"{format_row(row, self.budget)} elapsed {_hms(self.elapsed)} eta {eta}")
         if self.invalid:
             text += f" invalid-episodes {self.invalid}"
         return text
+
+
+def _head(seed: int, gen: int, steps: int, budget: int) -> str:
+    """``Seed 1 (45.2%) gen 12``: the share of the budget may pass 100 % (the budget is
+    checked before each generation, and the last one runs to its end)."""
+    return f"Seed {seed} ({100.0 * steps / budget:.1f}%) gen {gen}"
 
 
 @dataclass
@@ -273,13 +283,12 @@ class Run:
         self.saved_gen = self.gen
 
     def fit_line(self) -> str:
-        """The S<seed>.fit line (evorobotpy format, plus task extras)."""
-        last = self.last_row
-        pct = 100.0 * self.steps / self.budget
-        line = (f"Seed {self.seed} ({pct:.1f}%) gen {self.gen} msteps {self.steps // 1000000} "
-                f"bestfit {self.bestfit:.2f} bestgfit {self.bestgfit:.2f} "
-                f"bestsam {last[BESTSAM]:.2f} avgfit {last[AVGFIT]:.2f} "
-                f"paramsize {last[WEIGHTSIZE]:.2f}")
+        """The S<seed>.fit line: the fields of the progress line up to ``weightsize`` (no
+        times: the file is reproducible), then the task's extras."""
+        row = self.last_row.copy()
+        row[0], row[1], row[2] = self.steps, self.bestfit, self.bestgfit
+        line = (f"{_head(self.seed, self.gen, self.steps, self.budget)} "
+                f"{format_row(row, self.budget)}")
         extras = self.task.fit_extras(self.bestfit, self.bestgfit)
         return f"{line} {extras}" if extras else line
 
@@ -322,16 +331,23 @@ class Run:
         last_save = start
         save_cost = 0.0
         saveeach = self.exp.algo_opts["saveeach"] * 60.0
+        rate_from: tuple[float, int] | None = None  # (time, steps) after the first generation
         while self.steps < self.budget:
             self.generation()
             now = self.clock()
             elapsed = self.elapsed_before + now - start
+            eta = None
+            if rate_from is None:
+                rate_from = (now, self.steps)
+            elif self.steps > rate_from[1] and now > rate_from[0]:
+                rate = (self.steps - rate_from[1]) / (now - rate_from[0])
+                eta = max(self.budget - self.steps, 0) / rate
             if self.progress is not None and self.evaluator.is_root:
                 last = self.last_row
                 self.progress(Progress(self.seed, self.gen, self.steps, self.budget,
                                        self.bestfit, self.bestgfit, float(last[BESTSAM]),
                                        float(last[AVGFIT]), float(last[WEIGHTSIZE]), elapsed,
-                                       self.invalid))
+                                       self.invalid, eta))
             if self.evaluator.agree_stop(self.should_stop()):  # collective under MPI
                 break
             since = now - last_save

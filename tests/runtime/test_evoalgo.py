@@ -114,13 +114,13 @@ def test_run_files_formats(tmp_path):
     from environments.rosenbrock import rosenbrock
     assert -rosenbrock(best) == pytest.approx(rows[-1, 1], abs=1e-12)
     fit = (out / "S1.fit").read_text()
-    assert fit.startswith("Seed 1 (100.0%) gen 200 msteps 0 bestfit ")
+    assert fit.startswith("Seed 1 (100.0%) gen 200 msteps 0.004000 bestfit ")
     assert fit.rstrip().split()[-2] == "frosen"
     payload = json.loads((out / "runS1.json").read_text())
     assert payload["finished"] is True and payload["generations"] == 200
     assert payload["steps"] == 4000 and payload["variant"] == "OpenAI-ES"
     assert payload["extras"]["frosen"] == pytest.approx(-rows[-1, 2], rel=1e-5)
-    assert "Seed 1 (0.5%) gen 1 msteps 0 bestfit" in proc.stdout
+    assert "Seed 1 (0.5%) gen 1 msteps 0.000020 bestfit" in proc.stdout
     assert "elapsed" in proc.stdout and "eta" in proc.stdout
     assert not list(out.glob("*.tmp"))
 
