@@ -50,8 +50,10 @@ setup(
         "threadpoolctl>=3.1",
     ],
     extras_require={
+        # the renderer of Gymnasium's classic-control tasks (CartPole, Pendulum videos)
+        "classic-control": ["pygame>=2.1.3"],
         "test": ["pytest>=7", "pytest-xdist>=3", "ruff>=0.5", "cma>=3.3",
-                 "pybullet-envs-gymnasium==0.6.0"],
+                 "pybullet-envs-gymnasium==0.6.0", "pygame>=2.1.3"],
         "mpi": ["mpi4py>=3.1", "mpich"],
     },
     scripts=["bin/es.py", "bin/compare.py", "bin/plotstat.py", "bin/plotave.py"],

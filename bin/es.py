@@ -72,6 +72,19 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def misused_flags(args: argparse.Namespace) -> str | None:
+    """The message for flags given without the one they go with, else None."""
+    if not args.postevaluate:
+        for flag, given in (("--video", args.video), ("-r", args.render),
+                            ("-g", args.genofile)):
+            if given:
+                return (f"{flag} goes with -p (post-evaluate a genome): add -p -g GENOME.npy, "
+                        f"or leave {flag} out to evolve")
+    elif args.video and args.render:
+        return "-r and --video each show one episode: give one of them"
+    return None
+
+
 def fail(message: str, code: int = 2) -> int:
     if IS_ROOT:
         print(f"{PROG}: {message}", file=sys.stderr)
@@ -193,6 +206,9 @@ def main(argv: list[str] | None = None) -> int:
         IS_ROOT = process_is_root()
         if not IS_ROOT:
             sys.stdout = open(os.devnull, "w", encoding="utf-8")  # noqa: SIM115
+        misused = misused_flags(args)
+        if misused:
+            return fail(misused)
         exp = load_experiment(args.fileini, [environments.READY_DIR])
         if args.info:
             task = exp.build_task()

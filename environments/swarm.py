@@ -149,7 +149,8 @@ class SwarmTask(Task):
                 *self.net.describe()]
 
     def write_video(self, genome: np.ndarray, seed: int, path: Path) -> EvalResult:
-        """Draw one episode (seed ``seeds.test_seed(seed, 0)``) into ``path`` (.gif or .mp4).
+        """Draw the first post-evaluation episode of run seed ``seed`` (the one ``-p``
+        reports as episode 0) into ``path`` (.gif or .mp4).
 
         The episode is stepped through the step API with the numpy network; a frame is
         drawn every few steps (arena, nest, robots with heading and LED colours).
@@ -164,7 +165,7 @@ class SwarmTask(Task):
         params = np.asarray(genome, dtype=np.float64).ravel()[: self.nparams]
         self.net.set_params(params)
         self.net.reset(self.nrobots)
-        obs = self.sim.reset(seeds.test_seed(seed, 0))
+        obs = self.sim.reset(seeds.episode_seed(seeds.test_seed(seed, 0), 0))
         frames = [draw_frame(self.sim)]
         total, steps = 0.0, 0
         for t in range(self.maxsteps):

@@ -9,10 +9,10 @@ strategy or task joins with :func:`register_strategy` / :func:`register_task`.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 
 from .options import ConfigError, suggest
-from .policy.policy import gymnasium_task_spec
+from .policy.policy import gymnasium_names, gymnasium_task_spec
 from .strategies import BUILTIN_STRATEGIES
 from .strategies.strategy import Strategy
 from .task import TaskSpec
@@ -23,6 +23,8 @@ __all__ = ["get_strategy", "get_task_spec", "register_resolver", "register_strat
 _STRATEGIES: dict[str, type[Strategy]] = {cls.name: cls for cls in BUILTIN_STRATEGIES}
 _TASKS: dict[str, TaskSpec] = {}
 _RESOLVERS: list[Callable[[str], TaskSpec | None]] = [gymnasium_task_spec]
+#: for each resolver that can list them, the names it accepts ("did you mean" suggestions)
+_RESOLVER_NAMES: list[Callable[[], Iterable[str]]] = [gymnasium_names]
 
 
 def register_strategy(cls: type[Strategy]) -> type[Strategy]:
@@ -55,10 +57,14 @@ def register_task(spec: TaskSpec) -> TaskSpec:
     return spec
 
 
-def register_resolver(resolver: Callable[[str], TaskSpec | None]) -> None:
-    """Add a function that maps other names to a TaskSpec (or None); tried in order."""
+def register_resolver(resolver: Callable[[str], TaskSpec | None],
+                      names: Callable[[], Iterable[str]] | None = None) -> None:
+    """Add a function that maps other names to a TaskSpec (or None); tried in order.
+    ``names``, if given, lists the names it accepts (used to suggest one for a typo)."""
     if resolver not in _RESOLVERS:
         _RESOLVERS.append(resolver)
+        if names is not None:
+            _RESOLVER_NAMES.append(names)
 
 
 def task_names() -> list[str]:
@@ -74,6 +80,8 @@ def get_task_spec(name: str) -> TaskSpec:
         spec = resolver(name)
         if spec is not None:
             return spec
-    raise ConfigError(f"unknown environment '{name}'{suggest(name, _TASKS)}; known: "
+    hint = suggest(name, _TASKS) or suggest(name, [n for names in _RESOLVER_NAMES
+                                                   for n in names()])
+    raise ConfigError(f"unknown environment '{name}'{hint}; known: "
                       + ", ".join(_TASKS) + " or any registered Gymnasium id",
                       section="EXP", option="environment")

@@ -33,9 +33,11 @@ the value text is read as an int, else a float, else ``true``/``false`` (any cas
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 import os
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any, ClassVar
@@ -49,8 +51,8 @@ from ..task import EvalResult, Task, TaskSpec
 from .net import NETWORK_OPTIONS, Network, _clip, check_network_options
 from .normalizer import Normalizer, ObservationStats
 
-__all__ = ["INVALID_FITNESS", "POLICY_OPTIONS", "PolicyTask", "gymnasium_task_spec",
-           "parse_env_value", "resolve_gymnasium_id", "validate_policy"]
+__all__ = ["INVALID_FITNESS", "POLICY_OPTIONS", "PolicyTask", "gymnasium_names",
+           "gymnasium_task_spec", "parse_env_value", "resolve_gymnasium_id", "validate_policy"]
 
 #: Fitness of a job in which an observation or a reward was not finite.
 INVALID_FITNESS = -1e10
@@ -120,14 +122,35 @@ def parse_env_value(value: Any) -> Any:
 
 
 def _make_env(env_id: str, env_kwargs: Mapping[str, Any], render_mode: str | None = None):
+    """``gymnasium.make``; a missing optional dependency (Box2D, pygame, ...) or a wrong
+    keyword argument becomes a one-line ConfigError."""
     kwargs = dict(env_kwargs)
     if render_mode is not None:
         kwargs["render_mode"] = render_mode
     try:
-        return gymnasium.make(env_id, **kwargs)
+        with _own_versions_quiet(env_id):
+            return gymnasium.make(env_id, **kwargs)
+    except gymnasium.error.DependencyNotInstalled as err:
+        raise ConfigError(f"{env_id} needs a package that is not installed: "
+                          f"{_one_line(err)}", section="EXP", option="environment") from None
     except TypeError as err:
         raise ConfigError(f"{env_id} does not accept these options: {err}",
                           section="ENV") from None
+
+
+def _one_line(err: BaseException) -> str:
+    return " ".join(str(err).split())
+
+
+@contextlib.contextmanager
+def _own_versions_quiet(env_id: str):
+    """Silence Gymnasium's "is out of date, consider upgrading" warning for the ids of our
+    own namespace: there a version names another task (HalfCheetahBulletEnv-v0 has the
+    standard PyBullet reward, -v5 the paper's), not an older revision."""
+    with warnings.catch_warnings():
+        if env_id.startswith(f"{NAMESPACE}/"):
+            warnings.filterwarnings("ignore", message=r".*is out of date\. You should consider")
+        yield
 
 
 class PolicyTask(Task):
@@ -295,18 +318,21 @@ class PolicyTask(Task):
         return genome if genome.size == self.nparams else self.split_genome(genome)
 
     def write_video(self, genome: np.ndarray, seed: int, path: Path) -> EvalResult:
-        """Record one episode (seed ``seeds.test_seed(seed, 0)``) to ``path`` (.mp4 or .gif)."""
+        """Record one episode to ``path`` (.mp4 or .gif): the first post-evaluation episode of
+        run seed ``seed`` (the one ``-p`` reports as episode 0)."""
         import imageio.v2 as imageio
 
         path = Path(path)
         if path.suffix.lower() not in (".mp4", ".gif"):
             raise ValueError(f"video file must end in .mp4 or .gif, got '{path.name}'")
         params = self._params_of(genome)
+        if not _has_display():  # offscreen frames; SDL (pygame) would complain of no display
+            os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
         env = _make_env(self.env_id, self.env_kwargs, render_mode="rgb_array")
         try:
             self.net.set_params(params)
             frames: list[np.ndarray] = []
-            ret, n, ok = self._episode(env, seeds.test_seed(seed, 0), None, frames)
+            ret, n, ok = self._episode(env, _first_test_episode(seed), None, frames)
             fps = int(env.metadata.get("render_fps") or 30)
         except gymnasium.error.DependencyNotInstalled as err:
             raise RuntimeError(f"{self.env_id} cannot render: {err}") from None
@@ -322,15 +348,16 @@ class PolicyTask(Task):
         return EvalResult(ret if ok else INVALID_FITNESS, n, invalid=int(not ok))
 
     def show(self, genome: np.ndarray, seed: int) -> EvalResult:
-        """Run one episode in the environment's GUI (render_mode "human")."""
-        if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        """Run the first post-evaluation episode in the environment's GUI (render_mode
+        "human")."""
+        if not _has_display():
             raise RuntimeError("no display: set DISPLAY for the GUI, or write a video "
                                "(--video run.mp4) instead")
         params = self._params_of(genome)
         env = _make_env(self.env_id, self.env_kwargs, render_mode="human")
         try:
             self.net.set_params(params)
-            ret, n, ok = self._episode(env, seeds.test_seed(seed, 0), None)
+            ret, n, ok = self._episode(env, _first_test_episode(seed), None)
         except gymnasium.error.DependencyNotInstalled as err:
             raise RuntimeError(f"{self.env_id} cannot render: {err}") from None
         finally:
@@ -344,6 +371,15 @@ class PolicyTask(Task):
             env.close()
 
 
+def _has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _first_test_episode(run_seed: int) -> int:
+    """Episode seed of post-evaluation episode 0 of ``run_seed`` (what videos show)."""
+    return seeds.episode_seed(seeds.test_seed(run_seed, 0), 0)
+
+
 # --------------------------------------------------------------------- registration
 def resolve_gymnasium_id(name: str) -> str | None:
     """The Gymnasium id for ``environment = name``: ``evorobotpy3/name``, else ``name``.
@@ -354,11 +390,19 @@ def resolve_gymnasium_id(name: str) -> str | None:
     candidates = (name,) if "/" in name else (f"{NAMESPACE}/{name}", name)
     for candidate in candidates:
         try:
-            gymnasium.spec(candidate)
+            with _own_versions_quiet(candidate):
+                gymnasium.spec(candidate)
         except gymnasium.error.Error:
             continue
         return candidate
     return None
+
+
+def gymnasium_names() -> list[str]:
+    """Every id Gymnasium knows, as ``environment =`` accepts it (our own namespace's ids
+    without the ``evorobotpy3/`` prefix), for "did you mean" suggestions."""
+    prefix = f"{NAMESPACE}/"
+    return sorted({i[len(prefix):] if i.startswith(prefix) else i for i in gymnasium.registry})
 
 
 def _build_task(env_id: str, _name: str, env_opts: Mapping[str, Any],

@@ -1,0 +1,114 @@
+"""bin/es.py refuses what cannot work in one line (exit 2, no traceback, nothing written):
+flags given without the one they go with, a Gymnasium environment whose optional
+dependency is missing, an unknown id (with "did you mean"); the documented video commands
+work, and a video shows the episode that -p reports first."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import numpy as np
+import pytest
+from helpers import run_script
+
+import environments
+from evorobotpy3.config import load_experiment
+from evorobotpy3.runtime import runner
+
+
+def one_line_exit_2(*args, cwd=None) -> str:
+    proc = run_script("es.py", *args, cwd=cwd)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr and proc.stdout == ""
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("es.py: "), proc.stderr
+    return lines[0]
+
+
+@pytest.mark.parametrize("flags, words", [
+    (["--video", "run.mp4"], ["--video goes with -p", "-p -g GENOME.npy"]),
+    (["-r"], ["-r goes with -p"]),
+    (["-g", "bestgS1.npy"], ["-g goes with -p"]),
+    (["-p", "-g", "bestgS1.npy", "-r", "--video", "run.gif"], ["-r and --video"]),
+])
+def test_flags_without_the_one_they_go_with(tmp_path, flags, words):
+    line = one_line_exit_2("-f", "rosenbrock.ini", "-o", tmp_path / "out", *flags, cwd=tmp_path)
+    for word in words:
+        assert word in line
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.skipif(importlib.util.find_spec("Box2D") is not None, reason="Box2D installed")
+def test_missing_optional_dependency_says_what_to_install(write_ini, tmp_path):
+    path = write_ini("[EXP]\nenvironment = LunarLanderContinuous-v3\n")
+    for args in (["--info"], ["-o", tmp_path / "out"]):
+        line = one_line_exit_2("-f", path, *args)
+        assert f"{path} [EXP] environment: LunarLanderContinuous-v3 needs a package" in line
+        assert "Box2D" in line and "pip install" in line
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("name, suggestion", [("CartPol-v1", "CartPole-v1"),
+                                              ("HoperBulletEnv-v5", "HopperBulletEnv-v5"),
+                                              ("agregation", "aggregation")])
+def test_unknown_environment_gets_did_you_mean(write_ini, name, suggestion):
+    line = one_line_exit_2("-f", write_ini(f"[EXP]\nenvironment = {name}\n"), "--info")
+    assert f"unknown environment '{name}' (did you mean '{suggestion}'?)" in line
+
+
+def test_own_v0_ids_give_no_out_of_date_warning(write_ini):
+    path = write_ini("[EXP]\nenvironment = HopperBulletEnv-v0\n[POLICY]\nmaxsteps = 5\n")
+    proc = run_script("es.py", "-f", path, "--info", env={"PYTHONWARNINGS": "always"})
+    assert proc.returncode == 0, proc.stderr
+    assert "out of date" not in proc.stderr and "evorobotpy3/HopperBulletEnv-v0" in proc.stdout
+
+
+def test_video_shows_the_first_post_evaluation_episode(tmp_path):
+    pytest.importorskip("pygame")
+    exp = load_experiment("cartpole.ini", [environments.READY_DIR])
+    task = exp.build_task()
+    try:
+        params = np.random.default_rng(5).standard_normal(task.nparams)
+        first = runner.post_evaluate(exp, task, params, run_seed=3).fitness[0]
+        shown = task.write_video(params, 3, tmp_path / "v.gif")
+    finally:
+        task.close()
+    assert shown.fitness == first and (tmp_path / "v.gif").stat().st_size > 0
+
+
+def test_documented_cartpole_video_command_works(tmp_path):
+    """cartpole.ini's own video command, on a genome saved as a run would save it."""
+    pytest.importorskip("pygame")
+    exp = load_experiment("cartpole.ini", [environments.READY_DIR])
+    task = exp.build_task()
+    np.save(tmp_path / "bestgS1.npy", task.initial_genome(1))
+    task.close()
+    text = (environments.READY_DIR / "cartpole.ini").read_text()
+    command = next(line for line in text.splitlines() if "--video" in line)
+    args = command.split("bin/es.py", 1)[1].split()
+    proc = run_script("es.py", *args, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == "" and (tmp_path / "cartpole.gif").stat().st_size > 1000
+
+
+def test_a_renderer_that_is_not_installed_is_one_line(tmp_path, monkeypatch):
+    """Without pygame, CartPole cannot render: a RuntimeError bin/es.py prints in one line."""
+    monkeypatch.setitem(__import__("sys").modules, "pygame", None)
+    exp = load_experiment("cartpole.ini", [environments.READY_DIR])
+    task = exp.build_task()
+    try:
+        with pytest.raises(RuntimeError) as info:
+            task.write_video(task.initial_genome(1), 1, tmp_path / "v.gif")
+    finally:
+        task.close()
+    assert "CartPole-v1 cannot render" in str(info.value) and "pip install" in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_the_renderer_extra_is_declared_and_documented():
+    from helpers import ROOT
+
+    assert '"classic-control": ["pygame' in (ROOT / "setup.py").read_text()
+    for doc in (ROOT / "README.md", environments.READY_DIR / "cartpole.ini",
+                environments.READY_DIR / "pendulum.ini"):
+        assert ".[classic-control]" in doc.read_text(), doc
