@@ -58,15 +58,21 @@ passes them to ``gymnasium.make``):
 centroid speed of the step, in m/s) and ``joints_at_limit``.
 
 Note: ``gymnasium.make`` warns that a ``-v0`` id "is out of date" because a ``-v5`` of the same
-name exists; the two are different tasks, not versions, so the warning can be ignored.  The
-short v0 names are also registered by pybullet-envs-gymnasium when that package is imported;
-the full ``evorobotpy3/...`` id is then unambiguous.
+name exists; the two are different tasks, not versions, so the warning can be ignored (the
+commands of evorobotpy3 silence it).  The short v0 names are also registered by
+pybullet-envs-gymnasium when that package is imported; the full ``evorobotpy3/...`` id is
+then unambiguous.
+
+Outside evorobotpy3, ``gymnasium.make("environments:evorobotpy3/HopperBulletEnv-v5")`` imports
+this package (which registers the ids) and makes the env.  ``metadata["render_modes"]`` of an
+instance lists ``"human"`` only where a display exists, so ``check_env`` passes headless.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass
 from typing import Any, ClassVar
@@ -97,6 +103,13 @@ RESET_NOISE = 0.1  # actuated joints start at U(-0.1, 0.1) rad
 LOAD_FLAGS = (pybullet.URDF_USE_SELF_COLLISION
               | pybullet.URDF_USE_SELF_COLLISION_EXCLUDE_ALL_PARENTS
               | pybullet.URDF_GOOGLEY_UNDEFINED_COLORS)
+
+
+def _has_display() -> bool:
+    """PyBullet's GUI needs an X11 or Wayland display on Linux and the other Unixes."""
+    if os.name != "posix" or sys.platform == "darwin":
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
 @dataclass(frozen=True)
@@ -141,6 +154,10 @@ class LocomotionEnv(gymnasium.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, "
                              f"not {render_mode!r}")
+        # the modes this instance can render here: "human" only with a display, so that
+        # gymnasium's check_env (which makes every declared mode) passes headless
+        self.metadata = {**type(self).metadata, "render_modes": [
+            m for m in type(self).metadata["render_modes"] if m != "human" or _has_display()]}
         self.render_mode = render_mode
         self.render_width = int(render_width)
         self.render_height = int(render_height)
@@ -166,8 +183,7 @@ class LocomotionEnv(gymnasium.Env):
     def _connect(self) -> None:
         """Create the physics client, load floor and robot, build the index arrays."""
         if self.render_mode == "human":
-            if os.name == "posix" and not os.environ.get("DISPLAY") \
-                    and not os.environ.get("WAYLAND_DISPLAY"):
+            if not _has_display():
                 raise RuntimeError("render_mode='human' opens the PyBullet GUI, which needs a "
                                    "display (DISPLAY is not set); use render_mode='rgb_array' "
                                    "to record frames instead")

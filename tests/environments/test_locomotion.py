@@ -212,12 +212,18 @@ def test_halfcheetah_v5_zero_action_episode_ends_after_the_documented_length():
 
 
 @pytest.mark.parametrize("env_id", list(loco.ENV_IDS))
-def test_gymnasium_check_env_passes(env_id):
+def test_gymnasium_check_env_passes(env_id, monkeypatch):
+    """Render checks included, headless: "human" is declared only where a display exists."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     loco.register()
     env = gymnasium.make(env_id)
     assert env.spec.max_episode_steps == 1000
-    check_env(env.unwrapped, skip_render_check=True)
+    assert env.metadata["render_modes"] == ["rgb_array"]
+    check_env(env.unwrapped)
     env.close()
+    monkeypatch.setenv("DISPLAY", ":99")
+    assert "human" in loco.HopperEvolutionEnv().metadata["render_modes"]
 
 
 def test_register_is_idempotent_and_spaces_are_those_of_table_3():
