@@ -176,7 +176,6 @@ class Experiment:
             except ConfigError as err:
                 raise err.located(self.path, "ALGO", name) from None
             opts[name] = value
-            unused.pop(name, None)
             sources[("ALGO", name)] = "variant"
         return Experiment(self.path, self.environment, strategy_cls.name, strategy_cls,
                           self.task_spec, opts, dict(self.policy_opts), dict(self.env_opts),

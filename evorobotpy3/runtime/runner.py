@@ -57,7 +57,7 @@ def _loop_only(exp: Experiment) -> Experiment:
     """A copy of ``exp`` whose [ALGO] values are only the loop's (budget, save interval)."""
     keep = {o.name for o in LOOP_OPTIONS}
     return dataclasses.replace(exp, algo_opts={k: v for k, v in exp.algo_opts.items()
-                                               if k in keep})
+                                               if k in keep}, unused_opts={})
 
 
 def describe(exp: Experiment, task: Task) -> list[str]:

@@ -41,6 +41,17 @@ def test_parse_variants_sets_symmetric_and_wdecay(write_ini):
     assert hc.algo == "hillclimber" and "sigma0" not in hc.algo_opts
 
 
+def test_variants_of_other_algorithms_ignore_the_files_unused_options(write_ini):
+    """Only the loop's options carry over to another algorithm, also those the file gave
+    for that algorithm while it was not used."""
+    text = GRID.replace("sigma0 = 0.3", "sigma0 = 0.3\nnoisestddev = 0.05")
+    exp = load_experiment(str(write_ini(text)))
+    assert exp.unused_opts == {"noisestddev": 0.05}
+    openai = dict(parse_variants("OpenAI-ES", exp))["OpenAI-ES"]
+    assert openai.algo_opts["noisestddev"] == 0.02 and openai.unused_opts == {}
+    assert dict(parse_variants("CMA-ES_s", exp))["CMA-ES_s"].unused_opts == exp.unused_opts
+
+
 def test_parse_variants_rejects_unknown_labels(write_ini):
     exp = load_experiment(str(write_ini(GRID)))
     with pytest.raises(ConfigError, match="unknown algorithm 'CMA-ES_x'"):
