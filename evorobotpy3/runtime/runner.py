@@ -23,8 +23,9 @@ from .evaluation import Evaluator, SerialEvaluator
 from .evaluators import create_evaluator
 from .evoalgo import Progress, Run, RunSummary, _settings_change, step_budget
 
-__all__ = ["PostEvaluation", "RunOutcome", "describe", "evolve", "format_value", "load_genome",
-           "parse_variants", "post_evaluate", "preflight", "write_experiment_ini"]
+__all__ = ["PostEvaluation", "RunOutcome", "describe", "evolve", "existing_run_message",
+           "format_value", "load_genome", "parse_variants", "post_evaluate", "preflight",
+           "write_experiment_ini"]
 
 
 def parse_variants(text: str, exp: Experiment) -> list[tuple[str, Experiment]]:
@@ -156,12 +157,12 @@ def existing_run_message(paths: runfiles.RunPaths, exp: Experiment) -> str:
     if not checkpoint:
         return (f"{where} has an unfinished run without a usable checkpoint to resume from; "
                 "use another -o folder, or --force to start it again")
-    state = (f"generation {int(checkpoint['gen'])}, {int(checkpoint['steps'])} steps"
+    state = (f" (generation {int(checkpoint['gen'])}, {int(checkpoint['steps'])} steps)"
              if "gen" in checkpoint and "steps" in checkpoint else "")
     if same:
-        return (f"{where} has an unfinished run ({state}) with the same settings; use "
+        return (f"{where} has an unfinished run{state} with the same settings; use "
                 "--resume to continue it, or --force to start it again")
-    return (f"{where} has an unfinished run ({state}) with other settings ({change}); use "
+    return (f"{where} has an unfinished run{state} with other settings ({change}); use "
             "another -o folder, or --force to replace it (to continue it with --resume, "
             "restore those settings)")
 
