@@ -75,6 +75,26 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def misused_flags(args: argparse.Namespace) -> str | None:
+    """The message for flags given without the one they go with, else None."""
+    if not args.postevaluate:
+        for flag, given in (("--video", args.video), ("-r", args.render),
+                            ("-g", args.genofile)):
+            if given:
+                return (f"{flag} goes with -p (post-evaluate a genome): add -p -g GENOME.npy, "
+                        f"or leave {flag} out to evolve")
+    elif args.video and args.render:
+        return "-r and --video each show one episode: give one of them"
+    evolve_only = (("--array-index", args.array_index is not None),
+                   ("--variants", args.variants), ("--resume", args.resume),
+                   ("--force", args.force))
+    for flag, given in evolve_only:
+        if given and (args.postevaluate or args.info):
+            other = "-p" if args.postevaluate else "--info"
+            return f"{flag} selects runs to evolve and does nothing with {other}: leave one out"
+    return None
+
+
 def fail(message: str, code: int = 2) -> int:
     if IS_ROOT:
         print(f"{PROG}: {message}", file=sys.stderr)
@@ -164,12 +184,13 @@ def do_evolve(args: argparse.Namespace, exp, stop: StopFlag) -> int:
         variants, seeds = [variants[v]], [seeds[s]]
     targets = [(label, variant, folder / label if label else folder)
                for label, variant in variants]
-    for _label, variant, target in targets:  # every check before anything is written
-        runner.preflight(variant, target, seeds, check_folder=IS_ROOT)
+    nparams = [runner.preflight(variant, target, seeds, check_folder=IS_ROOT,
+                                resume=args.resume, force=args.force)
+               for _label, variant, target in targets]  # every check before anything is written
     printer = ProgressPrinter(args.quiet)
-    for label, variant, target in targets:
+    for (label, variant, target), size in zip(targets, nparams, strict=True):
         if IS_ROOT:
-            runner.write_experiment_ini(variant, target)
+            runner.write_experiment_ini(variant, target, size)
         if label:
             print(f"=== {label} -> {target}", flush=True)
         for outcome in runner.evolve(variant, seeds, target, workers=args.workers,
@@ -180,7 +201,7 @@ def do_evolve(args: argparse.Namespace, exp, stop: StopFlag) -> int:
             if s is None:
                 continue
             print(f"Seed {s.seed}: {outcome.status} after {s.generations} generations, "
-                  f"{s.steps} steps, bestfit {s.bestfit:.4f} bestgfit {s.bestgfit:.4f}, "
+                  f"{s.steps} steps, bestfit {s.bestfit:.6g} bestgfit {s.bestgfit:.6g}, "
                   f"{s.wall_time:.1f} s, files in {target}", flush=True)
             if outcome.status == "interrupted":
                 return fail("interrupted; continue with the same command plus --resume",
@@ -198,6 +219,9 @@ def main(argv: list[str] | None = None) -> int:
         IS_ROOT = process_is_root()
         if not IS_ROOT:
             sys.stdout = open(os.devnull, "w", encoding="utf-8")  # noqa: SIM115
+        misused = misused_flags(args)
+        if misused:
+            return fail(misused)
         exp = load_experiment(args.fileini, [environments.READY_DIR])
         if args.info:
             task = exp.build_task()

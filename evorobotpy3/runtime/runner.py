@@ -21,10 +21,11 @@ from ..variants import PAPER_VARIANTS, parse_label, variant_label
 from . import runfiles
 from .evaluation import Evaluator, SerialEvaluator
 from .evaluators import create_evaluator
-from .evoalgo import Progress, Run, RunSummary, step_budget
+from .evoalgo import Progress, Run, RunSummary, settings_change, step_budget
 
-__all__ = ["PostEvaluation", "RunOutcome", "describe", "evolve", "grid_cell", "load_genome",
-           "parse_variants", "post_evaluate", "preflight", "write_experiment_ini"]
+__all__ = ["PostEvaluation", "RunOutcome", "describe", "evolve", "existing_run_message",
+           "format_value", "grid_cell", "load_genome", "parse_variants", "post_evaluate",
+           "preflight", "write_experiment_ini"]
 
 
 def parse_variants(text: str, exp: Experiment) -> list[tuple[str, Experiment]]:
@@ -73,15 +74,17 @@ def _loop_only(exp: Experiment) -> Experiment:
     """A copy of ``exp`` whose [ALGO] values are only the loop's (budget, save interval)."""
     keep = {o.name for o in LOOP_OPTIONS}
     return dataclasses.replace(exp, algo_opts={k: v for k, v in exp.algo_opts.items()
-                                               if k in keep})
+                                               if k in keep}, unused_opts={})
 
 
 def describe(exp: Experiment, task: Task) -> list[str]:
-    """The resolved experiment, for ``--info``."""
+    """The resolved experiment, for ``--info``: every option, where its value came from,
+    and, for an automatic setting, the value used (``samplesize 0 -> 26``)."""
     lines = [f"experiment   {exp.path}", f"environment  {exp.environment}"]
     lines += [f"             {line}" for line in task.describe()]
     lines.append(f"parameters   {task.nparams}")
     k = exp.strategy_cls.evaluations_per_generation(task.nparams, exp.strategy_opts)
+    used = exp.resolved_strategy_options(task.nparams)
     lines.append(f"algorithm    {exp.algo} ({variant_label(exp.algo, exp.algo_opts)})")
     for section, values in (("ALGO", exp.algo_opts), ("POLICY", exp.policy_opts),
                             ("ENV", exp.env_opts)):
@@ -89,13 +92,27 @@ def describe(exp: Experiment, task: Task) -> list[str]:
             continue
         lines.append(f"[{section}]")
         for name, value in values.items():
-            lines.append(f"  {name:<20} {value!s:<14} ({exp.sources.get((section, name), '?')})")
+            shown = f"{value!s}"
+            if section == "ALGO" and name in used and used[name] != value:
+                shown += f" -> {format_value(used[name])}"
+            lines.append(f"  {name:<20} {shown:<14} ({exp.sources.get((section, name), '?')})")
+        if section == "ALGO" and exp.unused_opts:
+            lines.append(f"  not used by {exp.algo}:")
+            for name, value in exp.unused_opts.items():
+                lines.append(f"  {name:<20} {value!s:<14} "
+                             f"({exp.sources.get(('ALGO', name), '?')}; "
+                             f"{exp.unused_reason(name)})")
     budget = step_budget(exp)
     lines.append(f"evaluations  {k} per generation x {task.episodes} episode(s), "
                  f"post-evaluation {task.pepisodes} episode(s)")
     lines.append(f"budget       {budget} environment steps "
                  f"(maxmsteps {exp.algo_opts['maxmsteps']})")
     return lines
+
+
+def format_value(value: object) -> str:
+    """A resolved option value for people: floats with 6 significant digits."""
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
 
 
 @dataclass
@@ -121,6 +138,51 @@ def _completed_steps(paths: runfiles.RunPaths, exp: Experiment) -> int | None:
     return None
 
 
+def existing_run_message(paths: runfiles.RunPaths, exp: Experiment) -> str:
+    """What the files already in ``paths`` hold, and what can be done with them: finished
+    or not, with the same settings as ``exp`` or which ones differ, and which of
+    ``--resume``, ``--force`` or another ``-o`` folder applies."""
+    where = f"{paths.folder}: seed {paths.seed}"
+    try:
+        payload = json.loads(paths.json.read_text(encoding="utf-8"))
+        payload = payload if isinstance(payload, dict) else {}
+    except (OSError, ValueError):
+        payload = {}
+    checkpoint: dict[str, np.ndarray] = {}
+    if paths.checkpoint.exists():
+        with contextlib.suppress(ValueError):
+            checkpoint = runfiles.load_checkpoint(paths.checkpoint)
+    fingerprint = payload.get("fingerprint", str(checkpoint.get("fingerprint", "")))
+    saved = payload.get("settings")
+    if saved is None and "settings" in checkpoint:
+        saved = str(checkpoint["settings"])
+    if not fingerprint:
+        return (f"{where} has files of an earlier run that cannot be read (no runS.json or "
+                f"checkpoint); use another -o folder, or --force to replace them")
+    same = fingerprint == exp.fingerprint()
+    change = "" if same else settings_change(
+        saved if isinstance(saved, str) else json.dumps(saved or {}), exp.settings())
+    if payload.get("finished"):
+        done = int(payload.get("steps", 0))
+        if same:
+            return (f"{where} finished {done} steps with the same settings; maxmsteps now "
+                    f"asks for {step_budget(exp)}: use --resume to extend it, or --force to "
+                    "start it again")
+        return (f"{where} holds a finished run with other settings ({change}); use another "
+                "-o folder, or --force to replace it")
+    if not checkpoint:
+        return (f"{where} has an unfinished run without a usable checkpoint to resume from; "
+                "use another -o folder, or --force to start it again")
+    state = (f" (generation {int(checkpoint['gen'])}, {int(checkpoint['steps'])} steps)"
+             if "gen" in checkpoint and "steps" in checkpoint else "")
+    if same:
+        return (f"{where} has an unfinished run{state} with the same settings; use "
+                "--resume to continue it, or --force to start it again")
+    return (f"{where} has an unfinished run{state} with other settings ({change}); use "
+            "another -o folder, or --force to replace it (to continue it with --resume, "
+            "restore those settings)")
+
+
 def _finished(paths: runfiles.RunPaths, exp: Experiment) -> bool:
     """The run of ``paths`` is complete for ``exp`` (same settings, budget reached)."""
     steps = _completed_steps(paths, exp)
@@ -128,18 +190,25 @@ def _finished(paths: runfiles.RunPaths, exp: Experiment) -> bool:
 
 
 def preflight(exp: Experiment, folder: Path, run_seeds: Sequence[int],
-              check_folder: bool = True) -> None:
+              check_folder: bool = True, resume: bool = False, force: bool = False) -> int:
     """Everything that can fail before evolution starts, checked before anything is
-    written: the task and the strategy can be built from the settings, and the output
-    folder exists (it is created), is writable and has room for the runs' files.
+    written: the task and the strategy can be built from the settings, no seed's earlier
+    files would need ``resume`` or ``force`` that were not given, and the output folder
+    exists (it is created), is writable and has room for the runs' files.
+    Returns the number of parameters (for :func:`write_experiment_ini`).
 
-    Raises ConfigError (settings) or ValueError (folder)."""
+    Raises ConfigError (settings, earlier files) or ValueError (folder)."""
     task = exp.build_task()
     try:
         pending = [s for s in run_seeds if not _finished(runfiles.RunPaths(folder, s), exp)]
         run = Run(exp, task, run_seeds[0] if run_seeds else 1, folder, SerialEvaluator(task))
+        for seed in pending:
+            paths = runfiles.RunPaths(folder, seed)
+            if not (resume or force) and any(p.exists() for p in paths.outputs):
+                raise ConfigError(existing_run_message(paths, exp))
         if check_folder:
             runfiles.check_output_folder(folder, run.estimated_file_bytes() * len(pending))
+        return task.nparams
     finally:
         task.close()
 
@@ -202,13 +271,7 @@ def _one_run(exp: Experiment, task: Task, fresh_state: dict, paths: runfiles.Run
             runfiles.remove_temporaries(output)
     started = any(p.exists() for p in paths.outputs)
     if started and not (resume or force):
-        done = _completed_steps(paths, exp)
-        if done is not None:
-            raise ConfigError(f"{folder}: seed {seed} finished {done} steps; "
-                              f"maxmsteps now asks for {step_budget(exp)}: use --resume to "
-                              "extend it or --force to start it again")
-        raise ConfigError(f"{folder}: seed {seed} has an unfinished run; use --resume "
-                          "to continue it or --force to start it again")
+        raise ConfigError(existing_run_message(paths, exp))
     if force and not resume and evaluator.is_root:
         for stale in paths.outputs:
             stale.unlink(missing_ok=True)
@@ -267,20 +330,33 @@ def post_evaluate(exp: Experiment, task: Task, params: np.ndarray, run_seed: int
     return PostEvaluation([r.fitness for r in results], [r.steps for r in results])
 
 
-def write_experiment_ini(exp: Experiment, folder: Path) -> Path:
+def write_experiment_ini(exp: Experiment, folder: Path, nparams: int | None = None) -> Path:
     """Write the resolved experiment (every value, defaults included) as ``experiment.ini``.
 
     The file makes a result folder self-describing and re-runnable with ``-f``; an existing
-    one is left untouched.
+    one is left untouched.  With ``nparams``, each automatic setting carries the value used
+    as a comment (``samplesize = 0  # used: 26``); the options of other algorithms that the
+    file gave are kept as comments, since this algorithm does not use them.
     """
     target = Path(folder) / "experiment.ini"
     if target.exists():
         return target
-    lines = [f"# resolved from {exp.path} ({variant_label(exp.algo, exp.algo_opts)})",
+    used = exp.resolved_strategy_options(nparams) if nparams else {}
+    size = f"; {nparams} parameters" if nparams else ""
+    lines = [f"# resolved from {exp.path} ({variant_label(exp.algo, exp.algo_opts)}){size}",
              "[EXP]", f"environment = {exp.environment}", f"algo = {exp.algo}"]
     for section, values in (("ALGO", exp.algo_opts), ("POLICY", exp.policy_opts),
                             ("ENV", exp.env_opts)):
-        if values:
-            lines += ["", f"[{section}]"] + [f"{k} = {v}" for k, v in values.items()]
+        if not values:
+            continue
+        lines += ["", f"[{section}]"]
+        for name, value in values.items():
+            line = f"{name} = {value}"
+            if section == "ALGO" and name in used and used[name] != value:
+                line += f"  # used: {used[name]!r}"
+            lines.append(line)
+        if section == "ALGO" and exp.unused_opts:
+            lines.append(f"# not used by {exp.algo}:")
+            lines += [f"# {name} = {value}" for name, value in exp.unused_opts.items()]
     runfiles.write_text(target, "\n".join(lines) + "\n")
     return target
