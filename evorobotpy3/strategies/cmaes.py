@@ -48,6 +48,7 @@ from .esbase import GaussianES
 from .esoptions import SAMPLESIZE, SYMMETRIC, WDECAY, positive_rate
 from .ranking import cma_log_table
 from .sampling import gaussian_directions
+from .strategy import StateError
 
 __all__ = ["CMAES", "cma_constants"]
 
@@ -116,6 +117,11 @@ class CMAES(GaussianES):
     )
     state_fields = ("theta", "sigma", "C", "B", "D", "ps", "pc", "generation",
                     "eigen_generation", "directions", "steps", "asked")
+    state_checks = {"theta": "finite", "sigma": "positive", "C": "finite", "B": "finite",
+                    "D": "positive", "ps": "finite", "pc": "finite", "generation": "nonnegative",
+                    "eigen_generation": "nonnegative", "directions": "finite",
+                    "steps": "finite"}
+    tell_counter = "generation"
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
@@ -149,6 +155,26 @@ class CMAES(GaussianES):
         self.generation = 0
         self.eigen_generation = 0
         self.steps = np.zeros((self.lam, d))
+
+    @classmethod
+    def state_shapes(cls, d: int, opts: Mapping[str, Any] | None = None
+                     ) -> dict[str, tuple[int, ...]]:
+        lam = cls.directions_per_generation(d, opts)
+        return {"theta": (d,), "sigma": (), "C": (d, d), "B": (d, d), "D": (d,), "ps": (d,),
+                "pc": (d,), "generation": (), "eigen_generation": (), "directions": (lam, d),
+                "steps": (lam, d), "asked": ()}
+
+    def check_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """The last decomposition is not later than the generation count, and C has a
+        positive diagonal (variances)."""
+        if int(state["eigen_generation"]) > int(state["generation"]):
+            raise StateError("eigen_generation", f"{int(state['eigen_generation'])} is later "
+                             f"than the generation count {int(state['generation'])}")
+        diagonal = np.diagonal(state["C"])
+        if not np.all(diagonal > 0):
+            raise StateError("C", "a covariance matrix has a positive diagonal; "
+                             f"{int(np.sum(~(diagonal > 0)))} of its {diagonal.size} "
+                             "diagonal values are not")
 
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         z = gaussian_directions(rng, self.lam, self.d)

@@ -44,6 +44,11 @@ class GaussianES(Strategy):
         lam = sample_count(d, o["samplesize"])
         return 2 * lam if o["symmetric"] else lam
 
+    @classmethod
+    def directions_per_generation(cls, d: int, opts: Mapping[str, Any] | None = None) -> int:
+        """λ: the directions one ask draws (half the candidates when symmetric)."""
+        return sample_count(d, cls.resolve(opts)["samplesize"])
+
     @property
     def center(self) -> np.ndarray:
         return self.theta

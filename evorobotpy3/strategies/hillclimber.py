@@ -22,7 +22,7 @@ import numpy as np
 
 from ..options import Option
 from .sampling import pair_seed_ids
-from .strategy import Strategy
+from .strategy import StateError, Strategy
 
 __all__ = ["HillClimber"]
 
@@ -41,6 +41,7 @@ class HillClimber(Strategy):
                "same seed (noisy tasks); 0 = keep the parents' fitness", choices=(0, 1)),
     )
     state_fields = ("parents", "parent_fitness", "_children", "_phase")
+    state_checks = {"parents": "finite", "parent_fitness": "fitness", "_children": "finite"}
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
@@ -54,6 +55,17 @@ class HillClimber(Strategy):
     def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any] | None = None) -> int:
         o = cls.resolve(opts)
         return int(o["popsize"]) * (2 if int(o["reevaluate"]) == 1 else 1)
+
+    @classmethod
+    def state_shapes(cls, d: int, opts: Mapping[str, Any] | None = None
+                     ) -> dict[str, tuple[int, ...]]:
+        n = int(cls.resolve(opts)["popsize"])
+        return {"parents": (n, d), "parent_fitness": (n,), "_children": (n, d), "_phase": ()}
+
+    def check_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """The phase is 0 (parents being evaluated) or 1 (children)."""
+        if int(state["_phase"]) not in (0, 1):
+            raise StateError("_phase", f"must be 0 or 1, found {int(state['_phase'])}")
 
     @property
     def reevaluate(self) -> bool:

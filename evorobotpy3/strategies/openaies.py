@@ -54,6 +54,9 @@ class OpenAIES(Strategy):
         Option("epsilon", float, 1e-8, "Adam ε", low=0.0, low_open=True),
     )
     state_fields = ("theta", "adam_m", "adam_v", "t", "_directions")
+    state_checks = {"theta": "finite", "adam_m": "finite", "adam_v": "nonnegative",
+                    "t": "nonnegative", "_directions": "finite"}
+    tell_counter = "t"
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
@@ -68,6 +71,12 @@ class OpenAIES(Strategy):
     @classmethod
     def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any] | None = None) -> int:
         return 2 * int(cls.resolve(opts)["samplesize"])
+
+    @classmethod
+    def state_shapes(cls, d: int, opts: Mapping[str, Any] | None = None
+                     ) -> dict[str, tuple[int, ...]]:
+        pairs = int(cls.resolve(opts)["samplesize"])
+        return {"theta": (d,), "adam_m": (d,), "adam_v": (d,), "t": (), "_directions": (pairs, d)}
 
     @property
     def center(self) -> np.ndarray:

@@ -53,6 +53,7 @@ class SNES(GaussianES):
                "textbook log shaping with −1/λ baseline", choices=tuple(TABLES)),
     )
     state_fields = ("theta", "sigma", "directions", "asked")
+    state_checks = {"theta": "finite", "sigma": "positive", "directions": "finite"}
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
@@ -63,6 +64,12 @@ class SNES(GaussianES):
         self.utility_table = table(self.k)
         self.utility_offset = offset(self.k)
         self.sigma = np.full(self.d, float(o["sigma0"]))
+
+    @classmethod
+    def state_shapes(cls, d: int, opts: Mapping[str, Any] | None = None
+                     ) -> dict[str, tuple[int, ...]]:
+        lam = cls.directions_per_generation(d, opts)
+        return {"theta": (d,), "sigma": (d,), "directions": (lam, d), "asked": ()}
 
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         s = gaussian_directions(rng, self.lam, self.d)

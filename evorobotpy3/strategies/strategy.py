@@ -25,7 +25,38 @@ import numpy as np
 
 from ..options import ConfigError, Option, suggest
 
-__all__ = ["Strategy", "default_samplesize", "resolve_options"]
+__all__ = ["STATE_CHECKS", "StateError", "Strategy", "default_samplesize", "resolve_options"]
+
+#: What a declared state field may hold (:attr:`Strategy.state_checks`), and its wording.
+STATE_CHECKS: dict[str, str] = {
+    "finite": "finite (no NaN or infinity)",
+    "positive": "finite and > 0",
+    "nonnegative": "finite and >= 0",
+    "fitness": "a fitness: finite, -inf (invalid) or NaN (not evaluated yet), never +inf",
+}
+
+
+class StateError(ValueError):
+    """A state that cannot be restored; ``field`` names the entry and ``reason`` says why."""
+
+    def __init__(self, field: str, reason: str) -> None:
+        self.field = field
+        self.reason = reason
+        super().__init__(f"state '{field}': {reason}")
+
+
+def _violations(values: np.ndarray, check: str) -> np.ndarray:
+    """Mask of the entries of ``values`` that break ``check`` (a key of STATE_CHECKS)."""
+    if values.dtype.kind == "b":
+        return np.zeros(values.shape, dtype=bool)
+    if check == "fitness":
+        return values == np.inf
+    bad = ~np.isfinite(values)
+    if check == "positive":
+        bad |= ~(values > 0)
+    elif check == "nonnegative":
+        bad |= ~(values >= 0)
+    return bad
 
 
 def default_samplesize(d: int) -> int:
@@ -76,7 +107,12 @@ class Strategy(ABC):
 
     Subclasses set ``name`` (the ``algo =`` value), ``options`` (their ``[ALGO]`` options,
     each with its default) and ``state_fields`` (the attributes that hold the whole mutable
-    state, saved by :meth:`state_dict`).
+    state, saved by :meth:`state_dict`).  They may declare ``state_checks`` (field → one of
+    :data:`STATE_CHECKS`: what :meth:`load_state_dict` requires of the values, e.g. a
+    positive step size), ``tell_counter`` (the field counting calls of :meth:`tell`, which
+    the generation loop checks against its own count) and :meth:`state_shapes` (the
+    shapes of the state for a dimension, from which the loop knows the memory a run needs
+    before it allocates any of it).
 
     ``Strategy(x0, opts)`` starts the search at ``x0`` (a 1-D vector); ``opts`` maps option
     names to values and may be omitted: every option has a default.  ``self.opts`` holds the
@@ -92,6 +128,8 @@ class Strategy(ABC):
     name: ClassVar[str] = ""
     options: ClassVar[tuple[Option, ...]] = ()
     state_fields: ClassVar[tuple[str, ...]] = ()
+    state_checks: ClassVar[Mapping[str, str]] = {}
+    tell_counter: ClassVar[str] = ""
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         self.x0 = np.array(x0, dtype=np.float64)
@@ -111,6 +149,21 @@ class Strategy(ABC):
     @abstractmethod
     def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any] | None = None) -> int:
         """Number of candidates one ``ask`` returns for a problem of dimension ``d``."""
+
+    @classmethod
+    def state_shapes(cls, d: int, opts: Mapping[str, Any] | None = None
+                     ) -> dict[str, tuple[int, ...]] | None:
+        """Shape of each array of the state (float64) at dimension ``d``, computed without
+        building the strategy; None when not declared (no memory check is then made)."""
+        return None
+
+    @classmethod
+    def state_nbytes(cls, d: int, opts: Mapping[str, Any] | None = None) -> int | None:
+        """Bytes of the state at dimension ``d`` (from :meth:`state_shapes`), or None."""
+        shapes = cls.state_shapes(d, opts)
+        if shapes is None:
+            return None
+        return sum(8 * int(np.prod(shape, dtype=object)) for shape in shapes.values())
 
     @abstractmethod
     def ask(self, rng: np.random.Generator) -> np.ndarray:
@@ -133,18 +186,43 @@ class Strategy(ABC):
         return {name: np.array(getattr(self, name), copy=True) for name in self.state_fields}
 
     def load_state_dict(self, state: Mapping[str, np.ndarray]) -> None:
-        """Restore a state saved by :meth:`state_dict` (exactly, bit for bit)."""
+        """Restore a state saved by :meth:`state_dict` (exactly, bit for bit).
+
+        Everything is checked before anything changes: every field present and no other,
+        the dtype and shape of the current value (a float32 array is refused, never cast),
+        the declared :attr:`state_checks` and :meth:`check_state`.  Raises
+        :class:`StateError` naming the field."""
         missing = [n for n in self.state_fields if n not in state]
         if missing:
-            raise ValueError(f"{self.name} state is missing {', '.join(missing)}")
+            raise StateError(missing[0], f"missing from the {self.name} state")
+        extra = sorted(set(state) - set(self.state_fields))
+        if extra:
+            raise StateError(extra[0], f"not a field of the {self.name} state")
+        values: dict[str, np.ndarray] = {}
         for name in self.state_fields:
             current = getattr(self, name)
-            value = np.array(state[name], copy=True)
+            expected = np.asarray(current)
+            value = np.asarray(state[name])
+            if value.dtype != expected.dtype:
+                raise StateError(name, f"dtype {value.dtype}, expected {expected.dtype}")
+            if value.shape != expected.shape:
+                raise StateError(name, f"shape {value.shape}, expected {expected.shape}")
+            check = self.state_checks.get(name)
+            if check is not None:
+                bad = _violations(value, check)
+                if bad.any():
+                    desc = STATE_CHECKS[check]
+                    if value.ndim == 0:
+                        raise StateError(name, f"must be {desc}, found {value.item()!r}")
+                    first = value[bad].ravel()[0].item()
+                    raise StateError(name, f"must be {desc}; {int(bad.sum())} of its "
+                                     f"{value.size} values are not (the first: {first!r})")
+            values[name] = value
+        self.check_state(values)
+        for name, value in values.items():
+            current = getattr(self, name)
             if isinstance(current, np.ndarray):
-                if value.shape != current.shape:
-                    raise ValueError(f"{self.name} state '{name}' has shape {value.shape}, "
-                                     f"expected {current.shape}")
-                setattr(self, name, value.astype(current.dtype, copy=False))
+                setattr(self, name, np.array(value, copy=True))
             elif isinstance(current, bool | np.bool_):
                 setattr(self, name, bool(value))
             elif isinstance(current, int | np.integer):
@@ -152,4 +230,8 @@ class Strategy(ABC):
             elif isinstance(current, float | np.floating):
                 setattr(self, name, float(value))
             else:
-                setattr(self, name, value)
+                setattr(self, name, np.array(value, copy=True))
+
+    def check_state(self, state: Mapping[str, np.ndarray]) -> None:
+        """Relations between fields that a valid state keeps (the field checks passed);
+        raise :class:`StateError` naming a field.  None by default."""

@@ -98,6 +98,8 @@ class XNES(GaussianES):
                "best half, step 1/(λ/2)", choices=tuple(TABLES)),
     )
     state_fields = ("theta", "sigma", "B", "directions", "steps", "asked")
+    state_checks = {"theta": "finite", "sigma": "positive", "B": "finite",
+                    "directions": "finite", "steps": "finite"}
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
@@ -111,6 +113,13 @@ class XNES(GaussianES):
         self.sigma = float(o["sigma0"])
         self.B = np.eye(self.d)
         self.steps = np.zeros((self.lam, self.d))
+
+    @classmethod
+    def state_shapes(cls, d: int, opts: Mapping[str, Any] | None = None
+                     ) -> dict[str, tuple[int, ...]]:
+        lam = cls.directions_per_generation(d, opts)
+        return {"theta": (d,), "sigma": (), "B": (d, d), "directions": (lam, d),
+                "steps": (lam, d), "asked": ()}
 
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         s = gaussian_directions(rng, self.lam, self.d)

@@ -1,7 +1,8 @@
 """Every registered strategy keeps the same contract (what ``docs/api.md`` promises).
 
 Defaults from ``x0`` alone, unknown option keys refused by name, ask/tell shapes and the
-seed indices of mirrored pairs, an exact ``state_dict`` round trip, and determinism.
+seed indices of mirrored pairs, an exact ``state_dict`` round trip, and determinism; the
+declared state shapes, state checks and tell counter, and asks that can be repeated.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import pytest
 from evorobotpy3 import CMAES, SNES, XNES, ConfigError, HillClimber, OpenAIES
 from evorobotpy3.registry import get_strategy, strategy_names
 from evorobotpy3.strategies import BUILTIN_STRATEGIES
+from evorobotpy3.strategies.strategy import StateError
 
 D = 7
 NAMES = strategy_names()
@@ -132,3 +134,85 @@ def test_the_search_improves_a_sphere(name):
     start = sphere(es.center)
     run(es, 60)
     assert sphere(es.center) > start
+
+
+def _opts(name: str) -> dict:
+    return {"symmetric": 1} if name in ("CMA-ES", "sNES", "xNES") else {}
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_declared_state_shapes_are_the_state(name):
+    """state_shapes(d) (the memory check's source) describes state_dict exactly."""
+    for d in (3, D):
+        es = get_strategy(name)(np.zeros(d), _opts(name))
+        run_state = es.state_dict()
+        shapes = type(es).state_shapes(d, _opts(name))
+        assert shapes == {k: v.shape for k, v in run_state.items()}
+        assert type(es).state_nbytes(d, _opts(name)) == sum(
+            8 * int(np.prod(v.shape)) for v in run_state.values())
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_state_checks_refuse_impossible_values_naming_the_field(name):
+    """Each declared check refuses a value that breaks it; nothing changes on refusal."""
+    cls = get_strategy(name)
+    es = make(name, **_opts(name))
+    run(es, 2)
+    state = es.state_dict()
+    assert set(cls.state_checks) <= set(cls.state_fields) and cls.state_checks
+    for field, check in cls.state_checks.items():
+        breaking = {"finite": np.nan, "positive": -1.0, "nonnegative": -1,
+                    "fitness": np.inf}[check]
+        bad = np.array(state[field], copy=True)
+        if bad.size == 0:
+            continue
+        bad.reshape(-1)[0] = breaking
+        fresh = make(name, **_opts(name))
+        before = fresh.state_dict()
+        with pytest.raises(StateError) as info:
+            fresh.load_state_dict({**state, field: bad})
+        assert info.value.field == field
+        after = fresh.state_dict()
+        assert all(np.array_equal(before[k], after[k], equal_nan=True) for k in before)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_state_of_another_dtype_shape_or_fields_is_refused(name):
+    es = make(name, **_opts(name))
+    run(es, 2)
+    state = es.state_dict()
+    floats = [k for k, v in state.items() if v.dtype == np.float64 and v.ndim]
+    with pytest.raises(StateError, match="dtype float32, expected float64"):
+        make(name, **_opts(name)).load_state_dict({**state, floats[0]:
+                                                   state[floats[0]].astype(np.float32)})
+    with pytest.raises(StateError, match="shape"):
+        make(name, **_opts(name)).load_state_dict({**state, floats[0]: state[floats[0]][:1]})
+    with pytest.raises(StateError, match="not a field"):
+        make(name, **_opts(name)).load_state_dict({**state, "unexpected": np.zeros(1)})
+    missing = dict(state)
+    missing.pop(floats[0])
+    with pytest.raises(StateError, match="missing"):
+        make(name, **_opts(name)).load_state_dict(missing)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_tell_counter_counts_the_tells(name):
+    es = make(name)
+    counter = type(es).tell_counter
+    run(es, 3)
+    if counter:
+        assert int(es.state_dict()[counter]) == 3
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_asking_again_gives_the_same_candidates_and_state(name):
+    """An ask changes nothing the next ask reads: a run stopped after an ask (a batch
+    abandoned on a stop request) and resumed asks for the same candidates."""
+    es = make(name, **_opts(name))
+    run(es, 2)
+    X = es.ask(np.random.default_rng([5, 2]))
+    after_one = es.state_dict()
+    Y = es.ask(np.random.default_rng([5, 2]))
+    assert np.array_equal(X, Y)
+    after_two = es.state_dict()
+    assert all(np.array_equal(after_one[k], after_two[k], equal_nan=True) for k in after_one)
