@@ -11,11 +11,20 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import sys
 import time
 from pathlib import Path
+
+
+def _quiet_exit(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
+if __name__ == "__main__":  # Ctrl-C while the modules load: exit 130 without a traceback
+    signal.signal(signal.SIGINT, _quiet_exit)
 
 # One BLAS thread unless the user sets these: multi-threaded BLAS may round differently, so
 # the strategy's numbers would depend on the layout (serial, -w N, MPI ranks on one node).
@@ -29,7 +38,9 @@ from evorobotpy3.config import load_experiment  # noqa: E402
 from evorobotpy3.options import ConfigError  # noqa: E402
 from evorobotpy3.runtime import runner  # noqa: E402
 from evorobotpy3.runtime.evoalgo import Progress  # noqa: E402
-from evorobotpy3.runtime.mpi import process_is_root  # noqa: E402
+from evorobotpy3.runtime.mpi import launched_size, process_is_root  # noqa: E402
+from evorobotpy3.runtime.workers import check_worker_count  # noqa: E402
+from evorobotpy3.seeds import RUN_SEED_MAX  # noqa: E402
 
 PROG = "es.py"
 
@@ -78,6 +89,28 @@ def fail(message: str, code: int = 2) -> int:
     return code
 
 
+def check_arguments(args: argparse.Namespace) -> str | None:
+    """The first argument out of its bounds, as a message (None when all are fine)."""
+    if not 0 <= args.seed <= RUN_SEED_MAX:
+        return f"-s {args.seed}: a run seed is an integer in [0, {RUN_SEED_MAX}]"
+    if args.nreplications < 1:
+        return f"-n must be at least 1, got {args.nreplications}"
+    last = args.seed + args.nreplications - 1
+    if last > RUN_SEED_MAX:
+        return (f"-s {args.seed} -n {args.nreplications}: the last run seed, {last}, is above "
+                f"{RUN_SEED_MAX}, the largest")
+    if args.workers < 1:
+        return f"-w must be at least 1, got {args.workers}"
+    if args.workers > 1 and launched_size() == 1 and not (args.info or args.postevaluate):
+        try:
+            warning = check_worker_count(args.workers)
+        except ValueError as err:
+            return f"-w {err}"
+        if warning and IS_ROOT:
+            print(f"{PROG}: warning: -w {warning}", file=sys.stderr, flush=True)
+    return None
+
+
 class ProgressPrinter:
     """Prints the progress line, at most once per second (first and last always)."""
 
@@ -102,18 +135,24 @@ class ProgressPrinter:
 
 
 class StopFlag:
-    """SIGINT/SIGTERM ask the run to stop after the current generation (files saved); a
-    second signal stops at once (the last save stays intact).  ``exit_code`` is the
-    shell's 128 + signal number: 130 for SIGINT, 143 for SIGTERM."""
+    """SIGINT/SIGTERM ask the run to stop after the current generation (files saved; with
+    -w N a generation still being evaluated is abandoned, and evaluated again on --resume);
+    a second signal stops at once (the last save stays intact); later ones are ignored
+    while that stop is under way.  ``exit_code`` is the shell's 128 + signal number: 130
+    for SIGINT, 143 for SIGTERM."""
 
     def __init__(self) -> None:
         self.signum: int | None = None
+        self.at_once = False
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._handle)
 
     def _handle(self, signum: int, frame: object) -> None:
         if self.signum is not None:
-            raise KeyboardInterrupt
+            if not self.at_once:
+                self.at_once = True
+                raise KeyboardInterrupt
+            return
         self.signum = signum
         if IS_ROOT:
             print(f"{PROG}: {signal.Signals(signum).name}: stopping after this generation; "
@@ -150,12 +189,10 @@ def do_postevaluate(args: argparse.Namespace, exp) -> int:
 
 
 def do_evolve(args: argparse.Namespace, exp, stop: StopFlag) -> int:
-    if args.nreplications < 1:
-        return fail(f"-n must be at least 1, got {args.nreplications}")
     folder = Path(args.folder)
     variants = (runner.parse_variants(args.variants, exp) if args.variants
                 else [(None, exp)])
-    seeds = list(range(args.seed, args.seed + args.nreplications))
+    seeds = range(args.seed, args.seed + args.nreplications)  # started one at a time
     targets = [(label, variant, folder / label if label else folder)
                for label, variant in variants]
     for _label, variant, target in targets:  # every check before anything is written
@@ -166,19 +203,25 @@ def do_evolve(args: argparse.Namespace, exp, stop: StopFlag) -> int:
             runner.write_experiment_ini(variant, target)
         if label:
             print(f"=== {label} -> {target}", flush=True)
-        for outcome in runner.evolve(variant, seeds, target, workers=args.workers,
-                                     resume=args.resume, force=args.force, progress=printer,
-                                     notify=print, stop=stop):
-            printer.flush()
-            s = outcome.summary
-            if s is None:
-                continue
-            print(f"Seed {s.seed}: {outcome.status} after {s.generations} generations, "
-                  f"{s.steps} steps, bestfit {s.bestfit:.4f} bestgfit {s.bestgfit:.4f}, "
-                  f"{s.wall_time:.1f} s, files in {target}", flush=True)
-            if outcome.status == "interrupted":
-                return fail("interrupted; continue with the same command plus --resume",
-                            stop.exit_code)
+        interrupted = False
+        outcomes = runner.evolve(variant, seeds, target, workers=args.workers,
+                                 resume=args.resume, force=args.force, progress=printer,
+                                 notify=print, stop=stop)
+        with contextlib.closing(outcomes):  # workers stopped here, not at garbage collection
+            for outcome in outcomes:
+                printer.flush()
+                s = outcome.summary
+                if s is None:
+                    continue
+                print(f"Seed {s.seed}: {outcome.status} after {s.generations} generations, "
+                      f"{s.steps} steps, bestfit {s.bestfit:.4f} bestgfit {s.bestgfit:.4f}, "
+                      f"{s.wall_time:.1f} s, files in {target}", flush=True)
+                if outcome.status == "interrupted":
+                    interrupted = True
+                    break
+        if interrupted:
+            return fail("interrupted; continue with the same command plus --resume",
+                        stop.exit_code)
         if stop():
             return stop.exit_code
     return 0
@@ -190,6 +233,9 @@ def main(argv: list[str] | None = None) -> int:
     stop: StopFlag | None = None
     try:
         IS_ROOT = process_is_root()
+        problem = check_arguments(args)  # the same on every MPI rank
+        if problem:
+            return fail(problem)
         if not IS_ROOT:
             sys.stdout = open(os.devnull, "w", encoding="utf-8")  # noqa: SIM115
         exp = load_experiment(args.fileini, [environments.READY_DIR])
@@ -221,6 +267,15 @@ def _unavailable_hint(message: str) -> str:
     return ""
 
 
+def cli() -> int:
+    """:func:`main` as the command runs it: once it has returned, the work is done and
+    SIGINT/SIGTERM are ignored, so a late signal cannot interrupt the exit."""
+    code = main()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, signal.SIG_IGN)
+    return code
+
+
 if __name__ == "__main__":
     os.environ.setdefault("PYTHONHASHSEED", "0")
-    sys.exit(main())
+    sys.exit(cli())

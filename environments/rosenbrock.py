@@ -42,6 +42,7 @@ class RosenbrockTask(Task):
     """Minimise F_rosen in d dimensions (fitness = −F_rosen)."""
 
     env_options = ENV_OPTIONS
+    size_options = (("ENV", "d"),)
 
     def __init__(self, env_opts: Mapping[str, Any]) -> None:
         self.nparams = int(env_opts.get("d", 50))

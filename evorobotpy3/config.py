@@ -29,13 +29,29 @@ from .registry import get_strategy, get_task_spec
 from .strategies.strategy import Strategy
 from .task import Task, TaskSpec
 
-__all__ = ["EXP_OPTIONS", "LOOP_OPTIONS", "RUN_LENGTH_OPTIONS", "SECTIONS", "Experiment",
-           "find_experiment_file", "load_experiment"]
+__all__ = ["EXP_OPTIONS", "LOOP_OPTIONS", "RUN_EXP_OPTIONS", "RUN_LENGTH_OPTIONS", "SECTIONS",
+           "Experiment", "find_experiment_file", "load_experiment"]
 
 SECTIONS = ("EXP", "ALGO", "POLICY", "ENV")
 
 #: [ALGO] options that change how long a run lasts or how often it is saved, not its numbers.
 RUN_LENGTH_OPTIONS = frozenset({"maxmsteps", "saveeach"})
+
+def _timeout_check(value: float) -> str | None:
+    if value in (-1.0, 0.0) or value > 0.0:
+        return None
+    return f"must be 0 (auto), -1 (never) or a number of seconds > 0, got {value}"
+
+
+#: [EXP] options that decide neither the numbers nor the length of a run (not in the
+#: settings fingerprint): how the run is carried out.
+RUN_EXP_OPTIONS: tuple[Option, ...] = (
+    Option("worker_timeout", float, 0.0, "seconds a -w N worker may spend on one job before "
+           "it counts as hung: it is then killed and replaced, and its jobs are evaluated "
+           "again with the same seeds (the numbers do not change); 0 = 10 times the slowest "
+           "job of the run so far, at least 60 s; -1 = wait for ever",
+           check=_timeout_check, allowed="0 (auto), -1 (never) or a number > 0"),
+)
 
 EXP_OPTIONS: tuple[Option, ...] = (
     Option("environment", str, None, "task to solve: rosenbrock, aggregation, foraging, or any "
@@ -43,19 +59,28 @@ EXP_OPTIONS: tuple[Option, ...] = (
            allowed="a registered task name or Gymnasium id"),
     Option("algo", str, "OpenAI-ES", "optimiser: CMA-ES, sNES, xNES, OpenAI-ES, hillclimber",
            allowed="a registered algorithm name"),
+    *RUN_EXP_OPTIONS,
 )
+
+
+def _budget_check(value: float) -> str | None:
+    if round(value * 1e6) >= 1:
+        return None
+    return (f"{value!r} million steps rounds to a budget of 0 steps; give at least 1e-06 "
+            "(one step)")
 
 #: [ALGO] options of the generation loop, valid with every algorithm.
 LOOP_OPTIONS: tuple[Option, ...] = (
     Option("maxmsteps", float, 1.0, "budget in millions of environment steps (every episode, "
            "post-evaluation included; one Rosenbrock evaluation is one step)",
-           low=0.0, low_open=True),
+           low=0.0, low_open=True, check=_budget_check),
     Option("statinterval", int, 1, "record a row of statS every N generations (the last "
            "generation is always recorded); > 1 keeps long cheap runs' files small", low=1),
     Option("saveeach", float, 5.0, "longest wall-clock time, in minutes, between two saves of "
            "the run files and the checkpoint (0 = after every generation); they are also saved "
-           "after the first generation, at the end, and after any generation when a save costs "
-           "under 1 % of the time since the last one (so long generations are all saved)",
+           "at least every 1000 generations, after the first generation, at the end, and after "
+           "any generation when a save costs under 1 % of the time since the last one (so long "
+           "generations are all saved)",
            low=0.0),
 )
 _LOOP_NAMES = frozenset(o.name for o in LOOP_OPTIONS)
@@ -74,6 +99,9 @@ class Experiment:
     policy_opts: dict[str, Any]
     env_opts: dict[str, Any]
     sources: dict[tuple[str, str], str] = field(default_factory=dict)
+    #: the [EXP] values of :data:`RUN_EXP_OPTIONS` (defaults filled in); not in settings()
+    exp_opts: dict[str, Any] = field(
+        default_factory=lambda: {o.name: o.default for o in RUN_EXP_OPTIONS})
 
     def build_task(self) -> Task:
         """Construct the task; a ConfigError from the task is located in this file."""
@@ -134,7 +162,7 @@ class Experiment:
             sources[("ALGO", name)] = "variant"
         return Experiment(self.path, self.environment, strategy_cls.name, strategy_cls,
                           self.task_spec, opts, dict(self.policy_opts), dict(self.env_opts),
-                          sources)
+                          sources, dict(self.exp_opts))
 
 
 def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
@@ -257,4 +285,5 @@ def load_experiment(name: str, search_dirs: Iterable[Path] = ()) -> Experiment:
         env_opts = _parse_section(parser, spath, "ENV", {o.name: o for o in spec.env_options},
                                   sources, f"environment {exp['environment']}")
     return Experiment(spath, exp["environment"], strategy_cls.name, strategy_cls, spec,
-                      algo_opts, policy_opts, env_opts, sources)
+                      algo_opts, policy_opts, env_opts, sources,
+                      {o.name: exp[o.name] for o in RUN_EXP_OPTIONS})

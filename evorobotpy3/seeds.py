@@ -11,6 +11,10 @@ evaluate, or in which order.  The strategy's generator is seeded with a
 * ``test_seed(run_seed, t)`` – post-evaluation episode t (the same every generation);
 * ``init_seed(run_seed)`` – initial genome (network weights, Rosenbrock's x0);
 * ``episode_seed(job_seed, e)`` – episode e of a multi-episode job (env reset and noise).
+
+Run seeds are the integers 0 … :data:`RUN_SEED_MAX` (2⁶³ − 1): the hashes absorb 64-bit
+words, so a larger seed would alias a smaller one, and a checkpoint stores the seed as a
+signed 64-bit integer.  :func:`check_run_seeds` refuses anything else.
 """
 
 from __future__ import annotations
@@ -19,8 +23,11 @@ from collections.abc import Iterable
 
 import numpy as np
 
-__all__ = ["candidate_seed", "candidate_seeds", "episode_seed", "init_seed", "sampling_rng",
-           "test_seed"]
+__all__ = ["RUN_SEED_MAX", "candidate_seed", "candidate_seeds", "check_run_seeds",
+           "episode_seed", "init_seed", "sampling_rng", "test_seed"]
+
+#: The largest run seed (the smallest is 0).
+RUN_SEED_MAX = 2**63 - 1
 
 _SAMPLING, _CANDIDATE, _TEST, _INIT, _EPISODE = 1, 2, 3, 4, 5
 
@@ -50,6 +57,18 @@ def _derive_many(prefix: tuple[int, ...], lasts: Iterable[int]) -> list[int]:
 
 def _derive(*words: int) -> int:
     return _derive_many(words[:-1], words[-1:])[0]
+
+
+def check_run_seeds(first: int, count: int = 1) -> None:
+    """Raise ValueError unless ``first`` … ``first + count - 1`` are all run seeds (integers
+    in [0, RUN_SEED_MAX]) and ``count`` >= 1."""
+    if count < 1:
+        raise ValueError(f"at least one run seed is needed, got {count}")
+    if not 0 <= first <= RUN_SEED_MAX:
+        raise ValueError(f"run seed {first} is outside [0, {RUN_SEED_MAX}]")
+    if first + count - 1 > RUN_SEED_MAX:
+        raise ValueError(f"run seeds {first} to {first + count - 1} pass {RUN_SEED_MAX}, the "
+                         "largest run seed")
 
 
 def sampling_rng(run_seed: int, gen: int) -> np.random.Generator:

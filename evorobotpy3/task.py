@@ -46,7 +46,9 @@ class Task(ABC):
 
     Class attributes: ``env_options`` – the ``[ENV]`` options the task declares;
     ``policy_options`` – the ``[POLICY]`` options it accepts (empty for tasks without a
-    network, such as Rosenbrock).  Instance attributes set by subclasses:
+    network, such as Rosenbrock); ``size_options`` – the (section, option) pairs that set
+    ``nparams``, named when a strategy's state for that many parameters would not fit in
+    memory.  Instance attributes set by subclasses:
     ``nparams`` (genome length the strategy optimises), ``episodes`` (episodes of one
     evaluation), ``pepisodes`` (post-evaluation episodes, 0 = none: then the test fitness
     is the evaluation fitness), ``normalizes`` (whether post-evaluation collects
@@ -55,6 +57,7 @@ class Task(ABC):
 
     env_options: ClassVar[tuple[Option, ...]] = ()
     policy_options: ClassVar[tuple[Option, ...]] = ()
+    size_options: ClassVar[tuple[tuple[str, str], ...]] = ()
 
     nparams: int = 0
     episodes: int = 1

@@ -6,10 +6,11 @@ post-evaluation collects observation statistics into a normaliser whose state ch
 every generation and must reach every worker (a stale normaliser changes the fitness).
 
 It can also misbehave on purpose, once, on the job whose seed is ``fault_seed``: the
-process kills itself (``fault = kill`` or ``segv``) or the evaluation raises
-(``fault = raise``).  "Once" is a marker file created just before: later evaluations of
-that job (the re-evaluation, a resumed run) behave normally.  Imported by worker
-processes and MPI ranks to rebuild the task, so it must stay importable from ``tests/``.
+process kills itself (``fault = kill`` or ``segv``), stops itself with SIGSTOP as if hung
+(``fault = stop``) or the evaluation raises (``fault = raise``).  "Once" is a marker
+file created just before: later evaluations of that job (the re-evaluation, a resumed
+run) behave normally.  Imported by worker processes and MPI ranks to rebuild the task, so
+it must stay importable from ``tests/``.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ NOBS = 3
 
 ENV_OPTIONS = (
     Option("d", int, 6, "genome length", low=NOBS),
-    Option("fault", str, "none", "none, kill, segv, raise, or killalways (every time)"),
+    Option("fault", str, "none", "none, kill, segv, stop, raise, or killalways (every time)"),
     Option("fault_seed", int, 0, "job seed on which to misbehave (once)"),
     Option("marker", str, "", "file that records that the fault happened"),
 )
@@ -69,6 +70,8 @@ class NoisyTask(Task):
             raise ValueError(f"planted failure on job seed {seed}")
         if self.fault == "kill":
             os.kill(os.getpid(), signal.SIGKILL)
+        if self.fault == "stop":
+            os.kill(os.getpid(), signal.SIGSTOP)
         if self.fault == "segv":
             import ctypes
             import resource
@@ -157,11 +160,14 @@ def algorithm_variants() -> list[tuple[str, dict[str, Any]]]:
 
 
 def experiment_text(environment: str, algo_opts: dict[str, Any], env_opts: dict[str, Any],
-                    policy_opts: dict[str, Any] | None = None) -> str:
-    """An .ini text; ``algo_opts`` holds ``algo`` plus [ALGO] values."""
+                    policy_opts: dict[str, Any] | None = None,
+                    exp_opts: dict[str, Any] | None = None) -> str:
+    """An .ini text; ``algo_opts`` holds ``algo`` plus [ALGO] values, ``exp_opts`` more
+    [EXP] values."""
     algo_opts = dict(algo_opts)
-    lines = ["[EXP]", f"environment = {environment}", f"algo = {algo_opts.pop('algo')}",
-             "[ALGO]"]
+    lines = ["[EXP]", f"environment = {environment}", f"algo = {algo_opts.pop('algo')}"]
+    lines += [f"{k} = {v}" for k, v in (exp_opts or {}).items()]
+    lines.append("[ALGO]")
     lines += [f"{k} = {v}" for k, v in algo_opts.items()]
     for section, values in (("POLICY", policy_opts), ("ENV", env_opts)):
         if values:
@@ -218,15 +224,15 @@ def available(environment: str) -> bool:
     return True
 
 
-def write_experiment(folder: Path, workload: str, algo_opts: dict[str, Any],
-                     **env_extra: Any) -> Path:
-    """Write the .ini of ``workload`` with these [ALGO] values into ``folder``."""
+def write_experiment(folder: Path, workload: str, algo_opts: dict[str, Any], *,
+                     exp_opts: dict[str, Any] | None = None, **env_extra: Any) -> Path:
+    """Write the .ini of ``workload`` with these [ALGO] (and [EXP]) values into ``folder``."""
     environment, budget, env_opts, policy_opts = WORKLOADS[workload]
     opts = {"maxmsteps": budget, **algo_opts}
     path = Path(folder) / f"{workload}-{algo_opts['algo']}.ini"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(experiment_text(environment, opts, {**env_opts, **env_extra},
-                                    policy_opts), encoding="utf-8")
+                                    policy_opts, exp_opts), encoding="utf-8")
     return path
 
 

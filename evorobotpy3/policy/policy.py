@@ -52,8 +52,10 @@ from .normalizer import Normalizer, ObservationStats
 __all__ = ["INVALID_FITNESS", "POLICY_OPTIONS", "PolicyTask", "gymnasium_task_spec",
            "parse_env_value", "resolve_gymnasium_id", "validate_policy"]
 
-#: Fitness of a job in which an observation or a reward was not finite.
-INVALID_FITNESS = -1e10
+#: Fitness of a job in which an observation or a reward was not finite: the worst value
+#: there is, as for every invalid evaluation (ranked last, never a best, left out of the
+#: generation's mean fitness).
+INVALID_FITNESS = -np.inf
 #: Namespace of the framework's own Gymnasium environments (locomotion, swarm).
 NAMESPACE = "evorobotpy3"
 #: Word mixed into the episode seed for the action-noise generator.
@@ -134,6 +136,7 @@ class PolicyTask(Task):
     """An evorobotpy network evaluated on a Gymnasium environment (see the module doc)."""
 
     policy_options: ClassVar[tuple[Option, ...]] = POLICY_OPTIONS
+    size_options = (("POLICY", "nhiddens"), ("POLICY", "nlayers"))
 
     def __init__(self, env_id: str, env_opts: Mapping[str, Any],
                  policy_opts: Mapping[str, Any]) -> None:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import contextlib
 from abc import ABC, abstractmethod
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -27,7 +27,8 @@ from threadpoolctl import ThreadpoolController, threadpool_info
 
 from ..task import EvalResult, Task
 
-__all__ = ["EvaluationError", "Evaluator", "SerialEvaluator", "single_blas_thread"]
+__all__ = ["EvaluationError", "Evaluator", "SerialEvaluator", "StopRequested",
+           "single_blas_thread"]
 
 _controller: ThreadpoolController | None = None
 
@@ -60,13 +61,24 @@ class EvaluationError(RuntimeError):
         self.details = details
 
 
+class StopRequested(Exception):
+    """The batch was abandoned because a stop was requested while it was being evaluated
+    (:attr:`Evaluator.stop_check`); its candidates are evaluated again when the run
+    resumes, with the same seeds."""
+
+
 class Evaluator(ABC):
     """Evaluates batches of genomes on a task.
 
     ``is_root`` is False on the MPI ranks that must neither print nor write files.
+    ``stop_check``, when set, is polled by evaluators that wait for other processes
+    (:class:`~evorobotpy3.runtime.workers.ProcessEvaluator`): once it returns True the
+    batch is abandoned with :class:`StopRequested`, so a stop does not wait for a slow or
+    hung worker.  Evaluators that compute in the calling process finish the batch.
     """
 
     is_root: bool = True
+    stop_check: Callable[[], bool] | None = None
 
     @abstractmethod
     def evaluate(self, genomes: np.ndarray, seeds: Sequence[int], episodes: int,

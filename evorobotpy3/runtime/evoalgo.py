@@ -18,6 +18,8 @@ what makes a resumed run, or a run on any number of workers, bit-identical.
 from __future__ import annotations
 
 import json
+import os
+import resource
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -28,15 +30,17 @@ import numpy as np
 
 from .. import seeds
 from ..config import Experiment
-from ..statrow import AVGFIT, BESTSAM, STAT_WIDTH, WEIGHTSIZE
-from ..strategies.strategy import Strategy
+from ..options import ConfigError
+from ..statrow import AVGFIT, BESTFIT, BESTGFIT, BESTSAM, STAT_WIDTH, STEPS, WEIGHTSIZE
+from ..strategies.strategy import StateError, Strategy
 from ..task import Task
 from ..variants import variant_label
 from . import runfiles
-from .evaluation import Evaluator, single_blas_thread
+from .evaluation import Evaluator, StopRequested, single_blas_thread
 
-__all__ = ["CHECKPOINT_FORMAT", "NORM_EPISODE_SHARE", "Progress", "Run", "RunSummary",
-           "step_budget"]
+__all__ = ["CHECKPOINT_FORMAT", "MEMORY_STATE_COPIES", "NORM_EPISODE_SHARE", "SAVE_COST_SHARE",
+           "SAVE_EVERY_GENERATIONS", "Progress", "Run", "RunSummary", "available_memory",
+           "check_memory", "step_budget"]
 
 #: Version of the checkpoint layout; a checkpoint of another version is refused.
 CHECKPOINT_FORMAT = 1
@@ -45,6 +49,16 @@ CHECKPOINT_FORMAT = 1
 #: time since the last save, or less: crash losses stay near one generation on costly tasks
 #: while cheap tasks (Rosenbrock) are not slowed by constant writes.
 SAVE_COST_SHARE = 0.01
+
+#: A save happens at least every this many generations (and at least every ``saveeach``
+#: minutes), whatever a save costs: the loss bound holds on a loaded machine, where slow
+#: writes would otherwise hold the cost rule back for ``saveeach`` minutes.  1000 costs the
+#: cheapest generations (Rosenbrock, ~0.5 ms, a ~7 ms save) about 1.5 %.
+SAVE_EVERY_GENERATIONS = 1000
+
+#: The memory a run needs is this many times its strategy's state (the state, the copy a
+#: save takes, the archive being built and its bytes), plus one generation's candidates.
+MEMORY_STATE_COPIES = 4
 
 #: Entries every checkpoint has (the strategy's and the task's come on top).
 _CHECKPOINT_KEYS = ("seed", "fingerprint", "settings", "gen", "steps", "bestfit", "bestgfit",
@@ -105,6 +119,57 @@ def step_budget(exp: Experiment) -> int:
     return int(round(exp.algo_opts["maxmsteps"] * 1e6))
 
 
+def available_memory() -> int:
+    """Bytes of memory this process can still get: the kernel's MemAvailable (Linux),
+    else the physical memory, capped by an address-space limit (``ulimit -v``)."""
+    avail = 0
+    try:
+        with open("/proc/meminfo", encoding="ascii") as handle:
+            for line in handle:
+                if line.startswith("MemAvailable:"):
+                    avail = int(line.split()[1]) * 1024
+                    break
+    except (OSError, ValueError, IndexError):
+        avail = 0
+    if not avail:
+        try:
+            avail = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (OSError, ValueError):
+            avail = 1 << 62
+    soft, _hard = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY:
+        avail = min(avail, int(soft))
+    return avail
+
+
+def check_memory(exp: Experiment, task: Task) -> None:
+    """Refuse, before anything is allocated, a strategy whose state at the task's number of
+    parameters does not fit in the memory available (ConfigError naming the file and the
+    option that sets the size, with what it would need)."""
+    d = int(task.nparams)
+    cls = exp.strategy_cls
+    state = cls.state_nbytes(d, exp.strategy_opts)
+    if state is None:
+        return
+    candidates = 8 * d * cls.evaluations_per_generation(d, exp.strategy_opts)
+    need = MEMORY_STATE_COPIES * state + candidates
+    avail = available_memory()
+    if need <= avail:
+        return
+    shapes = cls.state_shapes(d, exp.strategy_opts) or {}
+    big = max(shapes, key=lambda k: int(np.prod(shapes[k], dtype=object)), default="")
+    what = f" (its largest, {big}, is {' x '.join(map(str, shapes[big]))})" if big else ""
+    section, option = (getattr(task, "size_options", ()) or ((None, None),))[0]
+    raise ConfigError(f"{exp.algo} on {d} parameters would need about {_gb(need)} of memory: "
+                      f"{MEMORY_STATE_COPIES} x its state of {_gb(state)}{what} plus "
+                      f"{_gb(candidates)} of candidates; {_gb(avail)} are available",
+                      exp.path, section, option)
+
+
+def _gb(nbytes: int) -> str:
+    return f"{nbytes / 1e9:.3g} GB"
+
+
 def _hms(seconds: float) -> str:
     seconds = int(round(seconds))
     h, rest = divmod(seconds, 3600)
@@ -126,6 +191,7 @@ class Run:
         self.progress = progress
         self.clock = clock
         self.budget = step_budget(exp)
+        check_memory(exp, task)  # before the initial genome and the strategy are allocated
         self.strategy: Strategy = exp.build_strategy(task.initial_genome(seeds.init_seed(seed)))
         self.gen = 0
         self.steps = 0
@@ -198,6 +264,10 @@ class Run:
                              "folder or --force")
         try:
             self._restore(data)
+        except StateError as err:
+            raise ValueError(f"{path}: impossible state in member {err.field}: {err.reason}; "
+                             "refusing to resume: restore the checkpoint from a copy, or "
+                             "start again with --force") from None
         except (KeyError, ValueError, TypeError) as err:
             raise ValueError(f"{path}: checkpoint does not fit this experiment ({err}); "
                              "refusing to resume") from None
@@ -206,23 +276,98 @@ class Run:
         self.saved_gen = self.gen
 
     def _restore(self, data: dict[str, np.ndarray]) -> None:
-        self.gen = int(data["gen"])
-        self.steps = int(data["steps"])
-        self.bestfit = float(data["bestfit"])
-        self.bestgfit = float(data["bestgfit"])
-        self.bestsol = data["bestsol"].astype(np.float64)
-        self.bestgsol = data["bestgsol"].astype(np.float64)
-        self.stat = list(data["stat"].astype(np.float64).reshape(-1, STAT_WIDTH))
-        self.last_row = data["last_row"].astype(np.float64)
-        self.norm_budget = float(data["norm_budget"])
-        self.norm_collected = int(data["norm_collected"])
-        self.invalid = int(data["invalid"])
-        self.elapsed_before = float(data["elapsed"])
-        self.strategy.load_state_dict({k[len("strategy."):]: v for k, v in data.items()
-                                       if k.startswith("strategy.")})
-        task_state = {k[len("task."):]: v for k, v in data.items() if k.startswith("task.")}
+        """Check every member, then install them (nothing changes unless all pass).
+
+        Raises StateError naming the member: counters out of range or inconsistent with
+        each other and with the stat rows, a best genome of the wrong length or not finite,
+        a dtype other than the one written (float64 arrays are never cast), a strategy or
+        task state that does not fit the experiment or breaks the strategy's checks."""
+        count = {k: _counter(data, k) for k in ("gen", "steps", "invalid", "norm_collected")}
+        gen, steps = count["gen"], count["steps"]
+        fits = {k: _fitness(data, k) for k in ("bestfit", "bestgfit")}
+        norm_budget = _real(data, "norm_budget")
+        elapsed = _real(data, "elapsed")
+        stat = _floats(data, "stat", 2)
+        last_row = _floats(data, "last_row", 1)
+        if stat.shape[1:] != (STAT_WIDTH,) or last_row.shape != (STAT_WIDTH,):
+            bad = "stat" if stat.shape[1:] != (STAT_WIDTH,) else "last_row"
+            raise StateError(bad, f"rows of {STAT_WIDTH} values expected, shape "
+                             f"{data[bad].shape}")
+        rows = gen // self.stat_interval
+        if len(stat) != rows:
+            raise StateError("stat", f"{len(stat)} rows for {gen} generations (one every "
+                             f"{self.stat_interval}: {rows} expected)")
+        if not (np.all(np.isfinite(stat[:, [STEPS, WEIGHTSIZE]]))
+                and np.all(np.diff(stat[:, STEPS]) >= 0)
+                and not np.any(np.isnan(stat[:, [BESTFIT, BESTGFIT, BESTSAM, AVGFIT]]))):
+            raise StateError("stat", "its steps must be finite and never decrease, its "
+                             "fitness values never NaN")
+        if rows and stat[-1, STEPS] > steps:
+            raise StateError("steps", f"{steps}, fewer than the {stat[-1, STEPS]:g} of the "
+                             "last stat row")
+        if gen == 0 and (steps or rows):
+            raise StateError("steps", f"{steps} steps before the first generation")
+        if gen and last_row[STEPS] != steps:
+            raise StateError("last_row", f"its steps ({last_row[STEPS]:g}) differ from the "
+                             f"steps counter ({steps})")
+        if norm_budget < 0 or count["norm_collected"] > norm_budget + 1:
+            raise StateError("norm_collected", f"{count['norm_collected']} normalisation "
+                             f"episodes collected for a budget of {norm_budget:g}")
+        if elapsed < 0:
+            raise StateError("elapsed", f"negative wall time {elapsed:g}")
+        length = self.task.nparams + self.task.genome_suffix().size
+        genomes = {}
+        for name, fit in (("bestsol", fits["bestfit"]), ("bestgsol", fits["bestgfit"])):
+            genome = _floats(data, name, 1)
+            want = 0 if fit == -np.inf else length
+            if genome.size != want:
+                raise StateError(name, f"{genome.size} values, {want} expected (fitness "
+                                 f"{fit:g})")
+            if not np.all(np.isfinite(genome)):
+                raise StateError(name, f"NaN or infinite values: "
+                                 f"{int(np.sum(~np.isfinite(genome)))} of {genome.size}")
+            genomes[name] = genome
+        counter = self.strategy.tell_counter
+        key = f"strategy.{counter}"
+        if counter and key in data and data[key].shape == () and int(data[key]) != gen:
+            raise StateError(key, f"{int(data[key])} updates, the run counted {gen} "
+                             "generations")
+        task_state = self._checked_task_state(data)
+        try:
+            self.strategy.load_state_dict({k[len("strategy."):]: v for k, v in data.items()
+                                           if k.startswith("strategy.")})
+        except StateError as err:
+            raise StateError(f"strategy.{err.field}", err.reason) from None
+        self.gen, self.steps = gen, steps
+        self.invalid, self.norm_collected = count["invalid"], count["norm_collected"]
+        self.bestfit, self.bestgfit = fits["bestfit"], fits["bestgfit"]
+        self.bestsol, self.bestgsol = genomes["bestsol"].copy(), genomes["bestgsol"].copy()
+        self.stat = list(stat.copy())
+        self.last_row = last_row.copy()
+        self.norm_budget = norm_budget
+        self.elapsed_before = elapsed
         if task_state:
             self.task.set_state(task_state)
+
+    def _checked_task_state(self, data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The ``task.*`` members: the keys, dtypes and shapes of the task's own state,
+        finite values."""
+        fresh = self.task.get_state()
+        saved = {k[len("task."):]: v for k, v in data.items() if k.startswith("task.")}
+        for key in sorted(set(fresh) | set(saved)):
+            member = f"task.{key}"
+            if key not in saved:
+                raise StateError(member, "missing")
+            if key not in fresh:
+                raise StateError(member, "not part of this task's state")
+            want = np.asarray(fresh[key])
+            value = saved[key]
+            if value.dtype != want.dtype or value.shape != want.shape:
+                raise StateError(member, f"{value.dtype} of shape {value.shape}, expected "
+                                 f"{want.dtype} of shape {want.shape}")
+            if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+                raise StateError(member, "holds NaN or infinite values")
+        return {k: np.array(v, copy=True) for k, v in saved.items()}
 
     def estimated_file_bytes(self) -> int:
         """Disk space the run's files need at the end of the budget, with room for the
@@ -315,7 +460,10 @@ class Run:
         save_cost = 0.0
         saveeach = self.exp.algo_opts["saveeach"] * 60.0
         while self.steps < self.budget:
-            self.generation()
+            try:
+                self.generation()
+            except StopRequested:  # the batch was abandoned: the state is the last generation's
+                break
             now = self.clock()
             elapsed = self.elapsed_before + now - start
             if self.progress is not None and self.evaluator.is_root:
@@ -327,7 +475,8 @@ class Run:
             if self.evaluator.agree_stop(self.should_stop()):  # collective under MPI
                 break
             since = now - last_save
-            due = (since >= saveeach or not self.saved_gen
+            due = (not self.saved_gen or since >= saveeach
+                   or self.gen - self.saved_gen >= SAVE_EVERY_GENERATIONS
                    or save_cost <= SAVE_COST_SHARE * since)
             if due and self.steps < self.budget:
                 self.save(elapsed, finished=False)
@@ -335,17 +484,29 @@ class Run:
                 save_cost = last_save - now
         finished = self.steps >= self.budget
         elapsed = self.elapsed_before + self.clock() - start
-        self.save(elapsed, finished=finished)
+        if self.gen > self.saved_gen or finished:
+            self.save(elapsed, finished=finished)
         return RunSummary(self.seed, self.gen, self.steps, self.bestfit, self.bestgfit,
                           elapsed, self.paths.folder, self.resumed)
 
     def generation(self) -> None:
-        """Run one generation (ask, evaluate, tell, post-evaluate, bookkeeping)."""
+        """Run one generation (ask, evaluate, tell, post-evaluate, bookkeeping).
+
+        A candidate whose evaluation was invalid has fitness −inf: it is never the best,
+        and when no candidate of the generation is valid there is no post-evaluation and
+        nothing becomes a best genome.  Raises StopRequested, with the run's state still
+        that of the previous generation, when the evaluator abandons the batch."""
         task, strategy = self.task, self.strategy
         candidates = strategy.ask(seeds.sampling_rng(self.seed, self.gen))
         ids = strategy.seed_ids
         job_seeds = seeds.candidate_seeds(self.seed, self.gen, ids.tolist())
-        results = self.evaluator.evaluate(candidates, job_seeds, task.episodes)
+        # a stop request may abandon this batch (nothing of the generation is kept yet),
+        # never the post-evaluation below (the strategy has been told by then)
+        self.evaluator.stop_check = self.should_stop
+        try:
+            results = self.evaluator.evaluate(candidates, job_seeds, task.episodes)
+        finally:
+            self.evaluator.stop_check = None
         fitness = self._finite_or_worst(results)
         self.steps += int(sum(r.steps for r in results))
         strategy.tell(fitness)
@@ -357,7 +518,7 @@ class Run:
             self.bestfit = bestsam
             self.bestsol = best_genome
         norm_stats = None
-        if task.pepisodes > 0:
+        if task.pepisodes > 0 and bestsam > -np.inf:
             collect = []
             if task.normalizes:
                 self.norm_budget += NORM_EPISODE_SHARE * len(candidates) * task.episodes
@@ -390,16 +551,15 @@ class Run:
         if self.gen % self.stat_interval == 0:
             self.stat.append(self.last_row)
 
-
     def _finite_or_worst(self, results: list) -> np.ndarray:
-        """Fitnesses of ``results``; a NaN or infinite one becomes −inf (ranked last by every
-        strategy, never better than a best so far) and is counted as an invalid episode
-        when the task has not counted it already."""
+        """Fitnesses of ``results``; an invalid one (flagged by the task, or NaN or
+        infinite) becomes −inf (ranked last by every strategy, never better than a best so
+        far) and is counted as an invalid episode when the task has not counted it."""
         fitness = np.array([r.fitness for r in results], dtype=np.float64)
         flagged = np.array([r.invalid for r in results], dtype=np.int64)
         bad = ~np.isfinite(fitness)
         self.invalid += int(flagged.sum() + np.count_nonzero(bad & (flagged == 0)))
-        fitness[bad] = -np.inf
+        fitness[bad | (flagged > 0)] = -np.inf
         return fitness
 
 
@@ -417,3 +577,44 @@ def _settings_change(saved_json: str, now: dict[str, Any]) -> str:
         return "settings changed"
     more = f", and {len(changes) - 3} more" if len(changes) > 3 else ""
     return "changed: " + "; ".join(changes[:3]) + more
+
+
+def _scalar(data: dict[str, np.ndarray], key: str, kinds: str, what: str) -> np.ndarray:
+    value = data[key]
+    if value.shape != () or value.dtype.kind not in kinds:
+        raise StateError(key, f"{what} expected, found {value.dtype} of shape {value.shape}")
+    return value
+
+
+def _counter(data: dict[str, np.ndarray], key: str) -> int:
+    """A counter member: one integer >= 0."""
+    value = int(_scalar(data, key, "iu", "one integer"))
+    if value < 0:
+        raise StateError(key, f"must be >= 0, found {value}")
+    return value
+
+
+def _real(data: dict[str, np.ndarray], key: str) -> float:
+    """A finite float64 member."""
+    value = float(_scalar(data, key, "f", "one float64"))
+    if data[key].dtype != np.float64 or not np.isfinite(value):
+        raise StateError(key, f"a finite float64 expected, found {data[key].dtype} {value!r}")
+    return value
+
+
+def _fitness(data: dict[str, np.ndarray], key: str) -> float:
+    """A best fitness: float64, finite or -inf (none yet)."""
+    value = float(_scalar(data, key, "f", "one float64"))
+    if data[key].dtype != np.float64 or np.isnan(value) or value == np.inf:
+        raise StateError(key, f"a finite float64 or -inf expected, found {data[key].dtype} "
+                         f"{value!r}")
+    return value
+
+
+def _floats(data: dict[str, np.ndarray], key: str, ndim: int) -> np.ndarray:
+    """A float64 array of ``ndim`` dimensions (never cast from another dtype)."""
+    value = data[key]
+    if value.dtype != np.float64 or value.ndim != ndim:
+        raise StateError(key, f"a {ndim}-D float64 array expected, found {value.dtype} of "
+                         f"shape {value.shape}")
+    return value

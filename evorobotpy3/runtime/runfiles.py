@@ -21,9 +21,12 @@ import errno
 import fcntl
 import io
 import json
+import math
 import os
 import shutil
+import stat
 import tempfile
+import warnings
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -115,33 +118,109 @@ def save_array(path: Path, array: np.ndarray) -> None:
 
 
 def load_array(path: str | os.PathLike[str]) -> np.ndarray:
-    """Load a numeric .npy file, refusing pickled content; raise ValueError with the reason."""
+    """Load a numeric .npy file (integers or floats), never unpickling; raise ValueError
+    with one line naming the file and the reason.
+
+    The header is parsed defensively and checked against the bytes present before any
+    array is allocated; non-regular files (a FIFO, a device) are refused unopened."""
+    with _open_regular(path, "a .npy file", "no such file") as handle:
+        head = handle.read(len(NPY_MAGIC))
+        if head != NPY_MAGIC:
+            kind = "a .npz archive" if head.startswith(ZIP_MAGIC) else (
+                "empty" if not head else "not a .npy file")
+            raise ValueError(f"{path}: {kind}; expected a numeric .npy array written by "
+                             "numpy.save")
+        handle.seek(0)
+        size = os.fstat(handle.fileno()).st_size
+        return _read_npy(handle, size, f"{path}: not a plain numeric .npy file", "fiu")
+
+
+#: Longest .npy header accepted (numpy's own limit for untrusted files).
+_MAX_HEADER = 10_000
+
+_FILE_KINDS = ((stat.S_ISFIFO, "a FIFO (named pipe)"), (stat.S_ISCHR, "a character device"),
+               (stat.S_ISBLK, "a block device"), (stat.S_ISSOCK, "a socket"))
+
+
+def _open_regular(path: str | os.PathLike[str], kind: str, missing: str) -> io.BufferedReader:
+    """Open ``path`` for reading if it is a regular file; raise ValueError otherwise.
+
+    ``os.stat`` comes first, so a FIFO is refused without being opened (opening one would
+    block until a writer appears); the opened file is checked again (it may have been
+    replaced in between), opened non-blocking so that even then nothing waits."""
     try:
-        with open(path, "rb") as handle:
-            head = handle.read(len(NPY_MAGIC))
+        st = os.stat(path)
     except FileNotFoundError:
-        raise ValueError(f"{path}: no such file") from None
-    except IsADirectoryError:
-        raise ValueError(f"{path}: is a folder, not a .npy file") from None
+        raise ValueError(f"{path}: {missing}") from None
     except OSError as err:
         raise ValueError(f"{path}: unreadable ({err.strerror})") from None
-    if head != NPY_MAGIC:
-        kind = "a .npz archive" if head.startswith(ZIP_MAGIC) else (
-            "empty" if not head else "not a .npy file")
-        raise ValueError(f"{path}: {kind}; expected a numeric .npy array written by "
-                         "numpy.save") from None
+    _require_regular(path, st.st_mode, kind)
     try:
-        array = np.load(path, allow_pickle=False)
-    except ValueError as err:
-        reason = ("holds Python objects (pickled data is never loaded)"
-                  if "pickle" in str(err) else f"damaged or truncated ({err})")
-        raise ValueError(f"{path}: not a plain numeric .npy file: {reason}") from None
-    except (OSError, EOFError) as err:
-        raise ValueError(f"{path}: not a plain numeric .npy file: damaged or truncated "
-                         f"({err})") from None
-    if not isinstance(array, np.ndarray) or array.dtype.kind not in "fiub":
-        raise ValueError(f"{path}: not a plain numeric .npy file: dtype {array.dtype}")
-    return array
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as err:
+        raise ValueError(f"{path}: unreadable ({err.strerror})") from None
+    try:
+        _require_regular(path, os.fstat(fd).st_mode, kind)
+    except BaseException:
+        os.close(fd)
+        raise
+    return os.fdopen(fd, "rb")
+
+
+def _require_regular(path: str | os.PathLike[str], mode: int, kind: str) -> None:
+    if stat.S_ISDIR(mode):
+        raise ValueError(f"{path}: is a folder, not {kind}")
+    if not stat.S_ISREG(mode):
+        what = next((name for test, name in _FILE_KINDS if test(mode)), "not a regular file")
+        raise ValueError(f"{path}: is {what}, not {kind}; give a regular file")
+
+
+def _one_line(err: BaseException, limit: int = 160) -> str:
+    """An exception's text on one line, shortened to ``limit`` characters."""
+    text = " ".join(str(err).split()) or type(err).__name__
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _read_npy(handle: Any, size: int, where: str, kinds: str) -> np.ndarray:
+    """Read one .npy array of ``size`` bytes from ``handle`` (at its start).
+
+    Any header that does not parse, a dtype holding objects or of a kind not in ``kinds``,
+    and a shape whose size differs from the bytes present are refused (ValueError starting
+    with ``where``) before the data is read: nothing larger than the file is allocated."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            version = np.lib.format.read_magic(handle)
+            if version == (1, 0):
+                header = np.lib.format.read_array_header_1_0(handle, _MAX_HEADER)
+            elif version == (2, 0):
+                header = np.lib.format.read_array_header_2_0(handle, _MAX_HEADER)
+            else:
+                raise ValueError(f"format version {version[0]}.{version[1]} is not read here")
+        shape, fortran, dtype = header
+        start = handle.tell()
+    except Exception as err:  # any damage to a header: tokenizer, syntax, struct, decoding
+        raise ValueError(f"{where}: damaged .npy header ({_one_line(err, 100)})") from None
+    if not all(type(n) is int and n >= 0 for n in shape):
+        raise ValueError(f"{where}: damaged .npy header (shape {shape!r})")
+    if dtype.hasobject:
+        raise ValueError(f"{where}: holds Python objects (pickled data is never loaded)")
+    if dtype.kind not in kinds or dtype.fields is not None or dtype.subdtype is not None:
+        extra = " (true/false values, not numbers)" if dtype.kind == "b" else ""
+        raise ValueError(f"{where}: dtype {dtype}{extra}")
+    count = math.prod(shape)
+    need = count * dtype.itemsize
+    present = size - start
+    if need != present:
+        state = "truncated" if need > present else "has bytes beyond its data"
+        raise ValueError(f"{where}: damaged or truncated ({state}: its header declares shape "
+                         f"{shape} of {dtype}, {need} bytes, the file holds {present})")
+    data = bytearray(need)
+    got = handle.readinto(memoryview(data)) if need else 0
+    if got != need:
+        raise ValueError(f"{where}: damaged or truncated ({got} of {need} data bytes)")
+    array = np.frombuffer(data, dtype=dtype, count=count)
+    return array.reshape(shape, order="F" if fortran else "C")
 
 
 def write_text(path: Path, text: str) -> None:
@@ -174,24 +253,53 @@ def save_checkpoint(path: Path, arrays: Mapping[str, Any]) -> None:
 def load_checkpoint(path: Path) -> dict[str, np.ndarray]:
     """Load a checkpoint written by :func:`save_checkpoint`; raise ValueError if damaged.
 
-    Every member is read in full, so the zip CRC catches damaged bytes as well as a
-    truncated file."""
-    try:
-        with open(path, "rb") as handle:
-            head = handle.read(len(ZIP_MAGIC))
-    except FileNotFoundError:
-        raise ValueError(f"{path}: no checkpoint to resume from") from None
-    except OSError as err:
-        raise ValueError(f"{path}: unreadable checkpoint ({err.strerror})") from None
-    if head != ZIP_MAGIC:
-        raise ValueError(f"{path}: not a checkpoint (an .npz archive); delete it and start "
-                         "again with --force, or restore it from a copy")
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            return {k: data[k] for k in data.files}
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile, KeyError) as err:
-        raise ValueError(f"{path}: damaged checkpoint ({err}); delete it and start again "
-                         "with --force, or restore it from a copy") from None
+    Every member must be an uncompressed, plain numeric .npy array; its header is parsed
+    defensively and its size checked against the archive before anything is allocated, and
+    it is read in full, so the zip CRC catches damaged bytes as well as a truncated file.
+    Errors name the member."""
+    advice = "delete it and start again with --force, or restore it from a copy"
+    with _open_regular(path, "a checkpoint", "no checkpoint to resume from") as handle:
+        head = handle.read(len(ZIP_MAGIC))
+        if head != ZIP_MAGIC:
+            raise ValueError(f"{path}: not a checkpoint (an .npz archive); {advice}")
+        handle.seek(0)
+        size = os.fstat(handle.fileno()).st_size
+        arrays: dict[str, np.ndarray] = {}
+        try:
+            with zipfile.ZipFile(handle) as archive:
+                for info in archive.infolist():
+                    _load_member(archive, info, size, path, arrays)
+        except _Refused as err:
+            raise ValueError(f"{err}; {advice}") from None
+        except Exception as err:  # zip directory, CRC, decoding: damage of any kind
+            raise ValueError(f"{path}: damaged checkpoint ({_one_line(err, 100)}); "
+                             f"{advice}") from None
+    return arrays
+
+
+class _Refused(ValueError):
+    """A checkpoint member that is refused (the message names it)."""
+
+
+def _load_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, archive_size: int,
+                 path: Path, arrays: dict[str, np.ndarray]) -> None:
+    name = info.filename
+    where = f"{path}: damaged checkpoint: member {name}"
+    if not name.endswith(".npy"):
+        raise _Refused(f"{where} is not a .npy array")
+    key = name[: -len(".npy")]
+    if key in arrays:
+        raise _Refused(f"{where} appears twice")
+    if info.compress_type != zipfile.ZIP_STORED or info.compress_size != info.file_size:
+        raise _Refused(f"{where} is compressed; checkpoints are written uncompressed")
+    if info.file_size > archive_size:
+        raise _Refused(f"{where} claims {info.file_size} bytes, more than the archive holds")
+    with archive.open(info) as member:
+        try:
+            arrays[key] = _read_npy(member, info.file_size, where, "fiubU")
+        except ValueError as err:
+            raise _Refused(str(err)) from None
+        member.read(1)  # at the end: the CRC of the whole member is checked
 
 
 class RunFileError(RuntimeError):
@@ -255,10 +363,15 @@ def _same_file(fd: int, path: Path) -> bool:
 
 def check_output_folder(folder: Path, need_bytes: int = 0) -> None:
     """Make sure ``folder`` exists (creating it), is a folder, can be written and has
-    ``need_bytes`` free; raise ValueError naming the problem before any run starts."""
+    ``need_bytes`` free; raise ValueError naming the problem before any run starts.  The
+    free space is checked on the nearest existing folder first, so a run that would not
+    fit leaves no new folder behind."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise ValueError(f"output folder {folder}: exists and is not a folder")
+    existing = next((p for p in (folder, *folder.absolute().parents) if p.is_dir()), None)
+    if existing is not None:
+        _check_free(folder, existing, need_bytes)
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -269,7 +382,11 @@ def check_output_folder(folder: Path, need_bytes: int = 0) -> None:
         os.unlink(probe)
     except OSError as err:
         raise ValueError(f"output folder {folder}: not writable ({err.strerror})") from None
-    free = shutil.disk_usage(folder).free
+    _check_free(folder, folder, need_bytes)
+
+
+def _check_free(folder: Path, where: Path, need_bytes: int) -> None:
+    free = shutil.disk_usage(where).free
     if free < need_bytes:
         raise ValueError(f"output folder {folder}: {free / 1e6:.1f} MB free on its disk, the "
                          f"run files need about {need_bytes / 1e6:.1f} MB")

@@ -111,19 +111,48 @@ def _finished(paths: runfiles.RunPaths, exp: Experiment) -> bool:
     return steps is not None and steps >= step_budget(exp)
 
 
+def _check_seeds(run_seeds: Sequence[int]) -> None:
+    """Every seed a run seed (ValueError otherwise); a range is checked at its ends."""
+    if isinstance(run_seeds, range) and run_seeds.step == 1:
+        if run_seeds:
+            seeds.check_run_seeds(run_seeds[0], len(run_seeds))
+        return
+    for seed in run_seeds:
+        seeds.check_run_seeds(int(seed))
+
+
+def _finished_count(folder: Path, run_seeds: Sequence[int], exp: Experiment) -> int:
+    """How many of ``run_seeds`` already finished in ``folder``: only the run summaries the
+    folder holds are read, so a large range of seeds costs nothing."""
+    try:
+        names = [p.name for p in Path(folder).glob("runS*.json")]
+    except OSError:
+        return 0
+    done = 0
+    for name in names:
+        text = name[len("runS"):-len(".json")]
+        if text.isdigit() and int(text) in run_seeds and _finished(
+                runfiles.RunPaths(folder, int(text)), exp):
+            done += 1
+    return done
+
+
 def preflight(exp: Experiment, folder: Path, run_seeds: Sequence[int],
               check_folder: bool = True) -> None:
     """Everything that can fail before evolution starts, checked before anything is
-    written: the task and the strategy can be built from the settings, and the output
-    folder exists (it is created), is writable and has room for the runs' files.
+    written: the seeds are run seeds, the task and the strategy can be built from the
+    settings (and the strategy's state fits in memory), and the output folder exists (it
+    is created), is writable and has room for the runs' files.  ``run_seeds`` may be a
+    large range: the replications are only counted.
 
-    Raises ConfigError (settings) or ValueError (folder)."""
+    Raises ConfigError (settings) or ValueError (seeds, folder)."""
+    _check_seeds(run_seeds)
     task = exp.build_task()
     try:
-        pending = [s for s in run_seeds if not _finished(runfiles.RunPaths(folder, s), exp)]
+        pending = len(run_seeds) - _finished_count(folder, run_seeds, exp)
         run = Run(exp, task, run_seeds[0] if run_seeds else 1, folder, SerialEvaluator(task))
         if check_folder:
-            runfiles.check_output_folder(folder, run.estimated_file_bytes() * len(pending))
+            runfiles.check_output_folder(folder, run.estimated_file_bytes() * pending)
     finally:
         task.close()
 
@@ -142,6 +171,7 @@ def evolve(exp: Experiment, run_seeds: Sequence[int], folder: Path, workers: int
     its checkpoint and those not begun start from the beginning.
     """
     folder = Path(folder)
+    _check_seeds(run_seeds)
     task = exp.build_task()
     own_evaluator = evaluator is None
     if evaluator is None:
@@ -262,6 +292,7 @@ def write_experiment_ini(exp: Experiment, folder: Path) -> Path:
         return target
     lines = [f"# resolved from {exp.path} ({variant_label(exp.algo, exp.algo_opts)})",
              "[EXP]", f"environment = {exp.environment}", f"algo = {exp.algo}"]
+    lines += [f"{k} = {v}" for k, v in exp.exp_opts.items()]
     for section, values in (("ALGO", exp.algo_opts), ("POLICY", exp.policy_opts),
                             ("ENV", exp.env_opts)):
         if values:

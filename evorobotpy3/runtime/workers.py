@@ -19,18 +19,33 @@ Messages (pickled, between our own processes only):
 
 A worker that dies (killed, a segfault in a native library) is noticed through its process
 sentinel or a closed pipe; it is replaced and its in-flight jobs go back to the queue –
-same genome and job seed, so the same numbers.  A job that raises ends the batch with an
-:class:`~evorobotpy3.runtime.evaluation.EvaluationError` carrying the worker's message.
+same genome and job seed, so the same numbers.  A worker that stops answering (stopped by
+SIGSTOP, stuck in a native library) is treated the same way once its current job has run
+longer than the job timeout – ``[EXP] worker_timeout`` seconds, or by default
+:data:`TIMEOUT_FACTOR` times the slowest job of the run so far and at least
+:data:`TIMEOUT_FLOOR` – it is killed and replaced, with a one-line notice.  A job that
+raises ends the batch with an :class:`~evorobotpy3.runtime.evaluation.EvaluationError`
+carrying the worker's message.  While the parent waits it polls
+:attr:`~evorobotpy3.runtime.evaluation.Evaluator.stop_check`, so a stop request abandons
+the batch at once (:class:`~evorobotpy3.runtime.evaluation.StopRequested`).
+
+Workers ignore SIGINT and SIGTERM (the parent decides when to stop and stops them), from
+their first instruction on: the parent blocks both signals while it starts a worker, so
+the new process inherits them blocked until it has set them to be ignored.
 """
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import importlib
 import multiprocessing
 import multiprocessing.connection as mpc
+import multiprocessing.resource_tracker as mp_tracker
 import os
 import signal
+import threading
+import time
 import traceback
 from collections import deque
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -42,9 +57,11 @@ from threadpoolctl import threadpool_limits
 from ..config import Experiment
 from ..registry import get_task_spec, task_names
 from ..task import EvalResult
-from .evaluation import EvaluationError, Evaluator
+from .evaluation import EvaluationError, Evaluator, StopRequested
 
-__all__ = ["MAX_DEATHS_PER_JOB", "PREFETCH", "ProcessEvaluator", "SINGLE_THREAD_ENV"]
+__all__ = ["MAX_DEATHS_PER_JOB", "MAX_WORKERS_PER_CORE", "PREFETCH", "START_TIMEOUT",
+           "SINGLE_THREAD_ENV", "TIMEOUT_FACTOR", "TIMEOUT_FLOOR", "ProcessEvaluator",
+           "check_worker_count", "usable_cores"]
 
 #: Environment of a worker at start: one BLAS/OpenMP thread each.
 SINGLE_THREAD_ENV = {name: "1" for name in (
@@ -60,6 +77,44 @@ PREFETCH = 2
 #: Seconds a stopping worker may take before it is killed.
 _STOP_GRACE = 2.0
 
+#: Automatic job timeout: this many times the slowest job of the run so far ...
+TIMEOUT_FACTOR = 10.0
+#: ... and never less than this many seconds (the first jobs, and jitter on a busy machine).
+TIMEOUT_FLOOR = 60.0
+#: Seconds a new worker may take to start before it is replaced; doubled after each
+#: replacement, so a machine too busy to start one in time is not given up on.
+START_TIMEOUT = 120.0
+#: Seconds between two polls of the stop request while the parent waits.
+_STOP_POLL = 0.2
+
+#: More workers than this many per usable core is refused: the jobs are CPU-bound, so they
+#: bring no speed, and each worker is a whole process holding its own task.
+MAX_WORKERS_PER_CORE = 4
+
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (what ``nproc`` prints)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def check_worker_count(workers: int) -> str | None:
+    """Refuse (ValueError) a worker count above :data:`MAX_WORKERS_PER_CORE` per usable
+    core; return a warning when it is above the core count, else None."""
+    cores = usable_cores()
+    if workers > MAX_WORKERS_PER_CORE * cores:
+        raise ValueError(f"{workers} workers for {cores} cores (nproc): at most "
+                         f"{MAX_WORKERS_PER_CORE * cores} ({MAX_WORKERS_PER_CORE} per core) "
+                         "are accepted, and more than one per core brings no speed")
+    if workers > cores:
+        return (f"{workers} workers for {cores} cores (nproc): they will share the cores, "
+                "which brings no speed")
+    return None
+
 
 # ---------------------------------------------------------------------- worker side
 def _worker_main(conn: mpc.Connection, exp: Experiment, preload: Sequence[str]) -> None:
@@ -71,8 +126,9 @@ def _worker_main(conn: mpc.Connection, exp: Experiment, preload: Sequence[str]) 
     # when to stop (after the current generation) and then stops its workers.
     with contextlib.suppress(OSError):
         os.setsid()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    for sig in _STOP_SIGNALS:  # blocked since the start (see the module docstring)
+        signal.signal(sig, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
     threadpool_limits(limits=1)
     try:
         for module in preload:
@@ -164,21 +220,30 @@ class _Worker:
         self.state_version = -1
         #: key -> row of the jobs sent and not yet answered (at most PREFETCH)
         self.inflight: dict[tuple[int, int], int] = {}
+        #: when the first job in flight began (None when idle), and when the process started
+        self.busy_since: float | None = None
+        self.started = time.monotonic()
 
 
 class ProcessEvaluator(Evaluator):
     """``workers`` persistent local processes, each with its own task.
 
     Workers start in the background; the first batch waits for them.  ``notify`` gets one
-    line per replaced worker.
+    line per replaced worker.  ``timeout`` (seconds per job; 0 = automatic, -1 = never)
+    defaults to the experiment's ``[EXP] worker_timeout``.
     """
 
     def __init__(self, exp: Experiment, workers: int,
                  notify: Callable[[str], None] | None = None,
-                 start_method: str = "spawn") -> None:
+                 start_method: str = "spawn", timeout: float | None = None) -> None:
         if workers < 1:
             raise ValueError(f"need at least one worker, got {workers}")
         self.exp = exp
+        self.timeout = float(exp.exp_opts.get("worker_timeout", 0.0) if timeout is None
+                             else timeout)
+        #: seconds of the slowest job answered so far (the automatic timeout's yardstick)
+        self.slowest = 0.0
+        self._start_timeout = START_TIMEOUT
         self.notify = notify or (lambda _m: None)
         self._ctx = multiprocessing.get_context(start_method)
         self._state: dict[str, np.ndarray] = {}
@@ -187,6 +252,7 @@ class ProcessEvaluator(Evaluator):
         self._closed = False
         self.replaced = 0
         self._preload = _registration_modules()
+        _release_tracker_at_exit()
         self._workers: list[_Worker] = []
         for number in range(1, workers + 1):
             self._workers.append(self._start(number))
@@ -204,7 +270,9 @@ class ProcessEvaluator(Evaluator):
         parent_end, child_end = self._ctx.Pipe(duplex=True)
         process = self._ctx.Process(target=_worker_main, args=(child_end, self.exp, self._preload),
                                     name=f"evorobotpy3-worker-{number}", daemon=True)
-        with _environment(SINGLE_THREAD_ENV):
+        # the tracker first: starting it unblocks SIGINT/SIGTERM in this process
+        mp_tracker.ensure_running()
+        with _environment(SINGLE_THREAD_ENV), _stop_signals_blocked():
             try:
                 process.start()
             except Exception as err:
@@ -214,6 +282,20 @@ class ProcessEvaluator(Evaluator):
                                       f"{type(err).__name__}: {err}") from err
         child_end.close()  # so the parent sees EOF when the worker dies
         return _Worker(number, process, parent_end)
+
+    def job_timeout(self) -> float | None:
+        """Seconds a job may run before its worker counts as hung (None: no limit)."""
+        if self.timeout < 0:
+            return None
+        if self.timeout > 0:
+            return self.timeout
+        return max(TIMEOUT_FLOOR, TIMEOUT_FACTOR * self.slowest)
+
+    def _timeout_rule(self) -> str:
+        if self.timeout > 0:
+            return "[EXP] worker_timeout"
+        return (f"{TIMEOUT_FACTOR:g} x the slowest job so far, {self.slowest:.2f} s, "
+                f"at least {TIMEOUT_FLOOR:g} s")
 
     # ------------------------------------------------------------------ state
     def set_task_state(self, state: Mapping[str, np.ndarray]) -> None:
@@ -255,7 +337,8 @@ class ProcessEvaluator(Evaluator):
                 if not w.conn.closed:
                     waitables[w.conn] = w
                 waitables[w.process.sentinel] = w
-            for handle in mpc.wait(list(waitables)):
+            ready = mpc.wait(list(waitables), timeout=self._wait_time())
+            for handle in ready:
                 w = waitables[handle]
                 if w not in self._workers:  # replaced while handling an earlier handle
                     continue
@@ -267,7 +350,40 @@ class ProcessEvaluator(Evaluator):
                         remaining -= self._receive(w, batch, results, seeds)
                     if w in self._workers:
                         self._replace(w, batch, pending, deaths, seeds)
+            if remaining and self.stop_check is not None and self.stop_check():
+                raise StopRequested(f"batch {batch} abandoned with {remaining} jobs left")
+            self._replace_hung(batch, pending, deaths, seeds)
         return results  # type: ignore[return-value]
+
+    def _wait_time(self) -> float | None:
+        """How long the parent may block: until the nearest job or start deadline, and at
+        most a poll interval while a stop request is being watched for."""
+        now = time.monotonic()
+        limit = self.job_timeout()
+        waits = [_STOP_POLL] if self.stop_check is not None else []
+        for w in self._workers:
+            if not w.ready:
+                waits.append(w.started + self._start_timeout - now)
+            elif limit is not None and w.busy_since is not None:
+                waits.append(w.busy_since + limit - now)
+        return max(0.0, min(waits)) + 0.01 if waits else None
+
+    def _replace_hung(self, batch: int, pending: deque[int], deaths: dict[int, int],
+                      seeds: Sequence[int]) -> None:
+        """Kill and replace the workers past their job or start deadline."""
+        now = time.monotonic()
+        limit = self.job_timeout()
+        for w in list(self._workers):
+            if not w.ready and now - w.started > self._start_timeout:
+                reason = f"not started within {self._start_timeout:g} s"
+                self._start_timeout *= 2
+            elif (w.ready and limit is not None and w.busy_since is not None
+                  and now - w.busy_since > limit):
+                reason = f"no answer within {limit:.1f} s: {self._timeout_rule()}"
+            else:
+                continue
+            w.process.kill()
+            self._replace(w, batch, pending, deaths, seeds, hung=reason)
 
     def _send_job(self, w: _Worker, key: tuple[int, int], genome: np.ndarray, seed: int,
                   episodes: int, collect: bool) -> bool:
@@ -280,6 +396,8 @@ class ProcessEvaluator(Evaluator):
                          episodes, collect))
         except (BrokenPipeError, ConnectionResetError, EOFError, OSError):
             return False  # the sentinel will report the death
+        if not w.inflight:
+            w.busy_since = time.monotonic()
         w.inflight[key] = key[1]
         return True
 
@@ -300,7 +418,12 @@ class ProcessEvaluator(Evaluator):
             raise EvaluationError(f"worker {w.number} cannot build the task: {message[1]}",
                                   message[2])
         key = message[1]
-        w.inflight.pop(key, None)
+        if key in w.inflight:
+            now = time.monotonic()
+            if w.busy_since is not None:
+                self.slowest = max(self.slowest, now - w.busy_since)
+            del w.inflight[key]
+            w.busy_since = now if w.inflight else None
         if key[0] != batch:  # a late answer to an abandoned batch
             return 0
         if kind == "error":
@@ -313,10 +436,11 @@ class ProcessEvaluator(Evaluator):
         return 1
 
     def _replace(self, w: _Worker, batch: int, pending: deque[int], deaths: dict[int, int],
-                 seeds: Sequence[int]) -> None:
-        """Replace a dead worker and put its job of this batch back in the queue."""
+                 seeds: Sequence[int], hung: str = "") -> None:
+        """Replace a dead (or, with ``hung`` saying why, killed) worker and put its jobs of
+        this batch back in the queue."""
         w.process.join(timeout=1.0)
-        reason = _exit_reason(w.process.exitcode)
+        reason = hung or _exit_reason(w.process.exitcode)
         w.conn.close()
         keys = list(w.inflight)  # in the order sent: the first was running, the rest queued
         lost = [k for (b, k) in keys if b == batch]
@@ -330,7 +454,7 @@ class ProcessEvaluator(Evaluator):
                                       "giving up")
         for k in reversed(lost):
             pending.appendleft(k)
-        if not w.ready and not lost:
+        if not w.ready and not lost and not hung:
             starts = deaths.get(-1, 0) + 1
             deaths[-1] = starts
             if starts >= MAX_DEATHS_PER_JOB:
@@ -340,7 +464,9 @@ class ProcessEvaluator(Evaluator):
         index = self._workers.index(w)
         self._workers[index] = self._start(w.number)
         self.replaced += 1
-        self.notify(f"worker {w.number} died ({reason}), replaced; {len(lost)} "
+        state = "hung" if hung else "died"
+        action = "killed and replaced" if hung else "replaced"
+        self.notify(f"worker {w.number} {state} ({reason}), {action}; {len(lost)} "
                     f"candidate{'s' if len(lost) != 1 else ''} re-evaluated")
 
     # ------------------------------------------------------------------ shutdown
@@ -361,5 +487,52 @@ class ProcessEvaluator(Evaluator):
                 w.conn.close()
 
     def __del__(self) -> None:  # pragma: no cover - best effort at interpreter exit
-        with contextlib.suppress(Exception):
+        with contextlib.suppress(BaseException):  # a signal at exit must not print a traceback
             self.close()
+
+
+@contextlib.contextmanager
+def _stop_signals_blocked() -> Iterator[None]:
+    """Block SIGINT and SIGTERM in this thread (a child started meanwhile inherits the
+    block); signals that arrive meanwhile are delivered when it ends."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+_TRACKER_RELEASE_REGISTERED = False
+
+
+def _release_tracker_at_exit() -> None:
+    """Once per process: at exit, stop multiprocessing's resource tracker ourselves, with a
+    time limit (the interpreter's own shutdown waits for it without one, for ever if it
+    was stopped with SIGSTOP).  Registered after multiprocessing's exit handler, so it runs
+    first."""
+    global _TRACKER_RELEASE_REGISTERED
+    if not _TRACKER_RELEASE_REGISTERED:
+        _TRACKER_RELEASE_REGISTERED = True
+        atexit.register(_release_tracker, _STOP_GRACE)
+
+
+def _release_tracker(grace: float) -> None:
+    """Close the resource tracker's pipe (it then exits) and reap it; kill it if it has not
+    exited within ``grace`` seconds.  Best effort: the tracker's attributes are private."""
+    tracker = getattr(mp_tracker, "_resource_tracker", None)
+    fd, pid = getattr(tracker, "_fd", None), getattr(tracker, "_pid", None)
+    if tracker is None or fd is None or pid is None:
+        return
+    with contextlib.suppress(Exception):
+        tracker._fd, tracker._pid = None, None
+        os.close(fd)
+        deadline = time.monotonic() + grace
+        while time.monotonic() < deadline:
+            if os.waitpid(pid, os.WNOHANG)[0]:
+                return
+            time.sleep(0.01)
+        os.kill(pid, signal.SIGKILL)  # our own child, stopped or stuck
+        os.waitpid(pid, 0)

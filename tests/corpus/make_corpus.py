@@ -2,9 +2,11 @@
 
     python tests/corpus/make_corpus.py
 
-The .ini cases in ini/ are plain text written by hand; cases.json lists every case with
-the words its one-line error must contain.  The checkpoints are damaged copies of a real
-checkpoint of ``base.ini`` (seed 1), so each exercises exactly one check.
+The .ini cases in ini/ and the command lines in args/ are plain text written by hand;
+cases.json lists every case with the words its one-line error must contain.  The
+checkpoints are damaged copies of a real checkpoint of ``base.ini`` (seed 1), so each
+exercises exactly one check; those whose damage sits inside a member's bytes are written
+member by member, so that the zip CRC matches the damaged bytes.
 """
 
 from __future__ import annotations
@@ -22,8 +24,8 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent.parent))
 
 import environments  # noqa: E402,F401  (registers the tasks)
-from evorobotpy3 import runner  # noqa: E402
 from evorobotpy3.config import load_experiment  # noqa: E402
+from evorobotpy3.runtime import runner  # noqa: E402
 
 D = 8  # genome length of base.ini
 
@@ -46,6 +48,39 @@ def genomes(folder: Path) -> None:
     (folder / "empty_file.npy").write_bytes(b"")
     np.savez(folder / "archive.npy", genome=np.zeros(D))
     (folder / "archive.npy.npz").rename(folder / "archive.npy")
+    good = _npy_bytes(np.linspace(-1, 1, D))
+    # one byte of the header changed: the header no longer parses (a tokenizer error)
+    (folder / "damaged_header.npy").write_bytes(good.replace(b"{'descr'", b"{'descr\x00", 1))
+    (folder / "header_not_a_dict.npy").write_bytes(good.replace(b"{'descr'", b"['descr'", 1))
+    (folder / "header_huge_shape.npy").write_bytes(_with_shape(good, "(99999999999,)"))
+    (folder / "header_negative_shape.npy").write_bytes(_with_shape(good, "(-8,)"))
+    (folder / "trailing_bytes.npy").write_bytes(good + b"\x00" * 16)
+    np.save(folder / "bool_values.npy", np.ones(D, dtype=bool))
+    np.save(folder / "structured.npy", np.zeros(D, dtype=[("x", "<f8")]))
+    (folder / "npy_version_3.npy").write_bytes(good[:6] + b"\x03\x00" + good[8:])
+
+
+def _npy_bytes(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    np.save(buffer, array, allow_pickle=False)
+    return buffer.getvalue()
+
+
+def _with_shape(npy: bytes, shape: str) -> bytes:
+    """The .npy bytes with another shape text in the header (same header length)."""
+    start = npy.index(b"'shape': ") + len(b"'shape': ")
+    end = npy.index(b"), }", start) + 1
+    pad = npy.index(b"\n", end)
+    new = shape.encode() + b", }"
+    return npy[:start] + new.ljust(pad - start) + npy[pad:]
+
+
+def _write_members(target: Path, members: dict[str, bytes],
+                   compression: int = zipfile.ZIP_STORED) -> None:
+    """An .npz of raw .npy members (the zip CRC computed over the bytes given)."""
+    with zipfile.ZipFile(target, "w", compression=compression) as archive:
+        for name, data in members.items():
+            archive.writestr(f"{name}.npy", data)
 
 
 def _rewrite(source: Path, target: Path, change) -> None:
@@ -86,6 +121,48 @@ def checkpoints(folder: Path) -> None:
         arrays["stat"] = np.array([{"rows": 1}], dtype=object)
         np.savez(folder / "pickled_member.npz", allow_pickle=True, **arrays)
         shutil.copy(good, folder / "valid.npz")
+        impossible_states(good, folder)
+
+
+def impossible_states(good: Path, folder: Path) -> None:
+    """Well-formed checkpoints whose contents cannot be a state of the run."""
+    with np.load(good, allow_pickle=False) as data:
+        arrays = {k: data[k] for k in data.files}
+    members = {k: _npy_bytes(v) for k, v in arrays.items()}
+    header_damaged = dict(members)
+    header_damaged["stat"] = members["stat"].replace(b"{'descr'", b"{'descr\x00", 1)
+    _write_members(folder / "damaged_member_header.npz", header_damaged)
+    huge = dict(members)
+    huge["bestsol"] = _with_shape(members["bestsol"], "(100000000000,)")
+    _write_members(folder / "member_huge_shape.npz", huge)
+    _write_members(folder / "compressed_member.npz", members, zipfile.ZIP_DEFLATED)
+
+    def changed(name: str, **updates: np.ndarray) -> None:
+        state = dict(arrays)
+        state.update(updates)
+        np.savez(folder / name, **state)
+
+    theta = arrays["strategy.theta"].copy()
+    theta[3] = np.nan
+    changed("nan_centre.npz", **{"strategy.theta": theta})
+    changed("negative_sigma.npz", **{"strategy.sigma": np.float64(-0.3)})
+    changed("float32_covariance.npz", **{"strategy.C": arrays["strategy.C"].astype(np.float32)})
+    changed("negative_eigenvalue.npz", **{"strategy.D": -arrays["strategy.D"]})
+    changed("wrong_shape_path.npz", **{"strategy.ps": arrays["strategy.ps"][:-1]})
+    changed("decomposition_after_generation.npz",
+            **{"strategy.eigen_generation": np.int64(arrays["strategy.generation"] + 5)})
+    changed("extra_strategy_field.npz", **{"strategy.momentum": np.zeros(D)})
+    changed("strategy_counter_mismatch.npz", **{"strategy.generation": np.int64(7)})
+    best = arrays["bestsol"].copy()
+    best[0] = np.nan
+    changed("best_genome_nan.npz", bestsol=best)
+    changed("best_genome_short.npz", bestsol=arrays["bestsol"][:-1])
+    changed("best_fitness_nan.npz", bestfit=np.float64(np.nan))
+    changed("negative_generation.npz", gen=np.int64(-5))
+    changed("negative_steps.npz", steps=np.int64(-1))
+    changed("generation_as_float.npz", gen=np.float64(arrays["gen"]))
+    changed("generations_without_rows.npz", gen=np.int64(arrays["gen"] + 50))
+    changed("steps_behind_stat.npz", steps=np.int64(arrays["steps"] - 10))
 
 
 if __name__ == "__main__":

@@ -59,6 +59,19 @@ def test_seeds_are_pure_functions_of_their_arguments():
     assert np.array_equal(a, b) and not np.array_equal(a, c)
 
 
+def test_run_seeds_are_the_documented_range():
+    seeds.check_run_seeds(0)
+    seeds.check_run_seeds(seeds.RUN_SEED_MAX)
+    seeds.check_run_seeds(1, 10**9)
+    for first, count in ((-1, 1), (seeds.RUN_SEED_MAX + 1, 1), (2**64 - 1, 1),
+                         (seeds.RUN_SEED_MAX, 2), (1, 0)):
+        with pytest.raises(ValueError):
+            seeds.check_run_seeds(first, count)
+    # the largest seed works end to end: its checkpoint stores it as an int64
+    assert np.int64(seeds.RUN_SEED_MAX) == seeds.RUN_SEED_MAX
+    assert seeds.candidate_seed(seeds.RUN_SEED_MAX, 0, 0) < 2**32
+
+
 class RecordingTask(Task):
     """A stochastic toy task that records every (genome row, seed) it is asked to evaluate."""
 
@@ -273,3 +286,33 @@ def test_statinterval_records_every_nth_generation_and_the_last(tmp_path):
     expected = np.vstack([full[6::7], full[-1:]])
     assert np.array_equal(thin, expected)
     assert (tmp_path / "a" / "S1.fit").read_text() == (tmp_path / "b" / "S1.fit").read_text()
+
+
+def test_saves_come_at_least_every_n_generations_when_saves_are_slow(tmp_path, monkeypatch):
+    """A machine where a save costs far more than 1 % of the time since the last one and
+    saveeach is far away: the run still saves every SAVE_EVERY_GENERATIONS generations."""
+    from evorobotpy3.runtime import evoalgo
+
+    monkeypatch.setattr(evoalgo, "SAVE_EVERY_GENERATIONS", 7)
+    ini = _ini(tmp_path, budget=0.001, saveeach=10**6)
+    exp = load_experiment(str(ini))
+    task = exp.build_task()
+    ticks = {"t": 0.0}
+
+    def clock() -> float:
+        ticks["t"] += 1.0  # a second between two looks at the clock
+        return ticks["t"]
+
+    run = Run(exp, task, 1, tmp_path / "o", SerialEvaluator(task), clock=clock)
+    saved: list[int] = []
+    real_save = Run.save
+
+    def slow_save(self, elapsed, finished):
+        real_save(self, elapsed, finished)
+        saved.append(self.gen)
+        ticks["t"] += 1000.0  # each save takes 1000 s
+
+    monkeypatch.setattr(Run, "save", slow_save)
+    summary = run.run()
+    assert summary.generations == 50
+    assert saved == [1, 8, 15, 22, 29, 36, 43, 50]

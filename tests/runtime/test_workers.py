@@ -1,12 +1,15 @@
 """Local worker processes (``-w N``): byte-identical run files for every algorithm and
-worker count, dynamic hand-out, normaliser pushes, dead workers replaced, failing jobs
-reported.  The pools are shared between tests (starting a spawn worker takes a second)."""
+worker count, dynamic hand-out, normaliser pushes, dead and hung (SIGSTOP) workers
+replaced with the same numbers, stop requests honoured while waiting, failing jobs
+reported, worker counts bounded by the cores.  The pools are shared between tests
+(starting a spawn worker takes a second)."""
 
 from __future__ import annotations
 
 import importlib.util
 import re
 import signal
+import time
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +19,8 @@ from helpers import ROOT
 
 from evorobotpy3 import seeds
 from evorobotpy3.config import load_experiment
-from evorobotpy3.runtime import runfiles, runner
-from evorobotpy3.runtime.evaluation import EvaluationError, SerialEvaluator
+from evorobotpy3.runtime import runfiles, runner, workers
+from evorobotpy3.runtime.evaluation import EvaluationError, SerialEvaluator, StopRequested
 from evorobotpy3.runtime.evaluators import create_evaluator
 from evorobotpy3.runtime.workers import ProcessEvaluator
 
@@ -238,3 +241,81 @@ def test_failing_job_stops_cleanly_and_resume_completes(tmp_path, capsys):
         for sig, handler in handlers.items():
             signal.signal(sig, handler)
     assert pt.run_file_bytes(out) == serial
+
+
+# ------------------------------------------------------------------ hung workers
+HUNG_ALGO = {"algo": "CMA-ES", "symmetric": 1}
+
+
+def _hung_run(tmp_path, timeout: float, monkeypatch=None, floor: float | None = None):
+    """A -w 2 run in which one worker stops itself with SIGSTOP on one job; returns the
+    serial run's files, the pooled run's files and the notices."""
+    plain = load_experiment(str(pt.write_experiment(tmp_path / "plain", "noisy", HUNG_ALGO)))
+    serial = _run(plain, tmp_path / "serial", seed=4)
+    ini = pt.write_experiment(tmp_path / "hung", "noisy", HUNG_ALGO,
+                              exp_opts={"worker_timeout": timeout}, fault="stop",
+                              fault_seed=seeds.candidate_seed(4, 3, 2),
+                              marker=tmp_path / "marker")
+    exp = load_experiment(str(ini))
+    if floor is not None:
+        monkeypatch.setattr(workers, "TIMEOUT_FLOOR", floor)
+    notices: list[str] = []
+    with ProcessEvaluator(exp, 2, notify=notices.append) as pool:
+        files = _run(exp, tmp_path / "w2", pool, seed=4)
+        replaced = pool.replaced
+    assert (tmp_path / "marker").exists()  # a worker did stop itself
+    assert replaced == 1
+    return serial, files, notices
+
+
+def test_a_hung_worker_is_killed_replaced_and_the_run_unchanged(tmp_path):
+    serial, files, notices = _hung_run(tmp_path, timeout=2.0)
+    assert files == serial
+    assert len(notices) == 1 and re.fullmatch(
+        r"worker [12] hung \(no answer within 2\.0 s: \[EXP\] worker_timeout\), killed and "
+        r"replaced; [12] candidates? re-evaluated", notices[0]), notices
+
+
+def test_the_automatic_timeout_follows_the_slowest_job(tmp_path, monkeypatch):
+    serial, files, notices = _hung_run(tmp_path, timeout=0.0, monkeypatch=monkeypatch,
+                                       floor=1.5)
+    assert files == serial
+    assert len(notices) == 1 and re.fullmatch(
+        r"worker [12] hung \(no answer within 1\.5 s: 10 x the slowest job so far, "
+        r"\d+\.\d\d s, at least 1\.5 s\), killed and replaced; [12] candidates? re-evaluated",
+        notices[0]), notices
+
+
+def test_job_timeout_rules(tmp_path):
+    exp = load_experiment(str(pt.write_experiment(tmp_path, "noisy", {"algo": "CMA-ES"})))
+    pool = ProcessEvaluator.__new__(ProcessEvaluator)  # the rule alone, no process started
+    pool.slowest = 0.0
+    for timeout, slowest, want in ((0.0, 0.0, workers.TIMEOUT_FLOOR), (0.0, 30.0, 300.0),
+                                   (5.0, 30.0, 5.0), (-1.0, 30.0, None)):
+        pool.timeout, pool.slowest = timeout, slowest
+        assert pool.job_timeout() == want
+    assert exp.exp_opts == {"worker_timeout": 0.0}
+    assert "worker_timeout" not in str(exp.settings())  # not in the fingerprint
+
+
+def test_a_stop_request_abandons_a_batch_a_hung_worker_holds(tmp_path):
+    ini = pt.write_experiment(tmp_path, "noisy", {"algo": "CMA-ES"}, fault="stop",
+                              fault_seed=77, marker=tmp_path / "marker")
+    with ProcessEvaluator(load_experiment(str(ini)), 2) as pool:
+        pool.evaluate(np.zeros((2, 6)), [1, 2], 1)  # both workers started
+        stops = {"asked": False}
+        pool.stop_check = lambda: stops["asked"] or (tmp_path / "marker").exists()
+        start = time.monotonic()
+        with pytest.raises(StopRequested):
+            pool.evaluate(np.zeros((6, 6)), [3, 77, 4, 5, 6, 7], 1)
+        assert time.monotonic() - start < 10.0
+        pool.stop_check = None
+
+
+def test_worker_count_bounds(monkeypatch):
+    monkeypatch.setattr(workers, "usable_cores", lambda: 2)
+    assert workers.check_worker_count(2) is None
+    assert "3 workers for 2 cores (nproc)" in workers.check_worker_count(3)
+    assert workers.check_worker_count(8) is not None
+    with pytest.raises(ValueError, match=r"9 workers for 2 cores \(nproc\): at most 8"):
+        workers.check_worker_count(9)
