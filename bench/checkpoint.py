@@ -3,8 +3,11 @@ atomically with fsync) against the time of one generation, for the ready experim
 
 The loop saves after a generation whenever the last save cost under 1 % of the time since
 the previous save (evoalgo.SAVE_COST_SHARE), so ``save_share`` < 0.01 means every
-generation is saved and a crash costs at most the generation in flight.  The baseline,
-measured in the same run, is one real generation of the same experiment (serial, one core).
+generation is saved and a crash costs at most the generation in flight; and at least every
+evoalgo.SAVE_EVERY_GENERATIONS generations (and every ``saveeach`` minutes), whatever a
+save costs: ``n_rule_share`` is what that rule costs at most (one save per N generations of
+this length).  The baseline, measured in the same run, is one real generation of the same
+experiment (serial, one core).
 
     python bench/checkpoint.py           # the ready experiments' real generations (~1 min)
     python bench/checkpoint.py --quick   # shorter episodes for the generation (CI)
@@ -28,7 +31,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import environments  # noqa: E402  (registers the tasks)
 from evorobotpy3.config import load_experiment  # noqa: E402
 from evorobotpy3.runtime.evaluation import SerialEvaluator  # noqa: E402
-from evorobotpy3.runtime.evoalgo import SAVE_COST_SHARE, Run  # noqa: E402
+from evorobotpy3.runtime.evoalgo import (  # noqa: E402
+    SAVE_COST_SHARE,
+    SAVE_EVERY_GENERATIONS,
+    Run,
+)
 
 EXPERIMENTS = ("halfcheetah.ini", "hopper.ini", "aggregation.ini", "foraging.ini",
                "rosenbrock.ini")
@@ -57,7 +64,8 @@ def measure(name: str, folder: Path, quick: bool) -> dict[str, float]:
     return {"nparams": task.nparams, "checkpoint_mb": round(size / 1e6, 2),
             "save_ms": round(1e3 * save, 2), "generation_s": round(generation, 4),
             "save_share": round(save / generation, 5),
-            "every_generation_saved": save <= SAVE_COST_SHARE * generation}
+            "every_generation_saved": save <= SAVE_COST_SHARE * generation,
+            "n_rule_share": round(save / (SAVE_EVERY_GENERATIONS * generation), 5)}
 
 
 def main() -> None:
@@ -76,9 +84,12 @@ def main() -> None:
             print(f"{name:<16} d={r['nparams']:<5} checkpoint {r['checkpoint_mb']:7.2f} MB  "
                   f"save {r['save_ms']:8.2f} ms  generation {r['generation_s']:9.4f} s  "
                   f"share {r['save_share']:.4f}  every generation saved: "
-                  f"{r['every_generation_saved']}", flush=True)
+                  f"{r['every_generation_saved']}  N-rule share {r['n_rule_share']:.4f}",
+                  flush=True)
     print(json.dumps({"bench": "checkpoint", "quick": args.quick,
-                      "save_cost_share_rule": SAVE_COST_SHARE, "experiments": results}))
+                      "save_cost_share_rule": SAVE_COST_SHARE,
+                      "save_every_generations": SAVE_EVERY_GENERATIONS,
+                      "experiments": results}))
 
 
 if __name__ == "__main__":

@@ -1,9 +1,11 @@
 """The stat row, written once: the numbers recorded per generation in ``statS<seed>.npy``.
 
 ``statS<seed>.npy`` is a flat float64 array, :data:`STAT_WIDTH` numbers per generation in the
-order of :data:`STAT_COLUMNS` (evorobotpy's layout).  The generation loop builds the rows,
-the run files store them, the progress line and ``S<seed>.fit`` print them, and the analysis
-(``compare.py``, ``plotstat.py``) reads them, all through these names.
+order of :data:`STAT_COLUMNS` (evorobotpy's layout).  Invalid evaluations are −inf and
+left out of the means; ``bestfit`` and ``bestgfit`` are −inf until a valid one appears.
+The generation loop builds the rows, the run files store them, the progress line and
+``S<seed>.fit`` print them, and the analysis (``compare.py``, ``plotstat.py``) reads them,
+all through these names.
 """
 
 from __future__ import annotations
@@ -22,8 +24,8 @@ STAT_MEANINGS: dict[str, str] = {
     "steps": "environment steps used so far (every episode, post-evaluation included)",
     "bestfit": "best fitness of any candidate so far",
     "bestgfit": "best post-evaluated fitness so far (the fitness of bestgS)",
-    "bestsam": "best fitness among this generation's candidates",
-    "avgfit": "mean fitness of this generation's valid candidates",
+    "bestsam": "best fitness among this generation's candidates (-inf when none is valid)",
+    "avgfit": "mean fitness of this generation's valid candidates (-inf when none is valid)",
     "weightsize": "mean |θ| of the strategy's centre (the paper's |w|)",
 }
 
