@@ -32,7 +32,8 @@ NOBS = 3
 
 ENV_OPTIONS = (
     Option("d", int, 6, "genome length", low=NOBS),
-    Option("fault", str, "none", "none, kill, segv, stop, raise, or killalways (every time)"),
+    Option("fault", str, "none", "none, kill, segv, stop, raise, or killalways / stopalways "
+           "(every time)"),
     Option("fault_seed", int, 0, "job seed on which to misbehave (once)"),
     Option("marker", str, "", "file that records that the fault happened"),
 )
@@ -63,6 +64,8 @@ class NoisyTask(Task):
             return
         if self.fault == "killalways":
             os.kill(os.getpid(), signal.SIGKILL)
+        if self.fault == "stopalways":
+            os.kill(os.getpid(), signal.SIGSTOP)
         if Path(self.marker).exists():
             return
         Path(self.marker).write_text(f"{self.fault} {os.getpid()}\n", encoding="utf-8")

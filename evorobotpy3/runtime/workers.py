@@ -449,9 +449,11 @@ class ProcessEvaluator(Evaluator):
             deaths[k] = deaths.get(k, 0) + 1
             if deaths[k] >= MAX_DEATHS_PER_JOB:
                 self.close()
+                hint = (": raise [EXP] worker_timeout if its jobs take that long" if hung
+                        else "")
                 raise EvaluationError(f"row {k} (job seed {int(seeds[k])}) killed "
                                       f"{deaths[k]} workers in a row (last {reason}); "
-                                      "giving up")
+                                      f"giving up{hint}")
         for k in reversed(lost):
             pending.appendleft(k)
         if not w.ready and not lost and not hung:

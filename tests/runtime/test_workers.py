@@ -286,6 +286,16 @@ def test_the_automatic_timeout_follows_the_slowest_job(tmp_path, monkeypatch):
         notices[0]), notices
 
 
+def test_a_job_that_hangs_every_worker_is_given_up(tmp_path):
+    ini = pt.write_experiment(tmp_path, "noisy", {"algo": "CMA-ES"}, fault="stopalways",
+                              fault_seed=77, exp_opts={"worker_timeout": 1})
+    with ProcessEvaluator(load_experiment(str(ini)), 1) as pool:
+        with pytest.raises(EvaluationError, match=r"row 2 \(job seed 77\) killed 3 workers "
+                           r"in a row \(last no answer within 1\.0 s: \[EXP\] worker_timeout\); "
+                           r"giving up: raise \[EXP\] worker_timeout"):
+            pool.evaluate(np.zeros((4, 6)), [1, 2, 77, 3], 1)
+
+
 def test_job_timeout_rules(tmp_path):
     exp = load_experiment(str(pt.write_experiment(tmp_path, "noisy", {"algo": "CMA-ES"})))
     pool = ProcessEvaluator.__new__(ProcessEvaluator)  # the rule alone, no process started
