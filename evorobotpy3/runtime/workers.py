@@ -512,9 +512,9 @@ _TRACKER_RELEASE_REGISTERED = False
 
 def _release_tracker_at_exit() -> None:
     """Once per process: at exit, stop multiprocessing's resource tracker ourselves, with a
-    time limit (the interpreter's own shutdown waits for it without one, for ever if it
-    was stopped with SIGSTOP).  Registered after multiprocessing's exit handler, so it runs
-    first."""
+    time limit.  Left alone it exits once it notices that we are gone, unless it was
+    stopped (SIGSTOP): it then outlives the run holding the run's stderr open, and whatever
+    reads that (a pipe, ``| tee``, a test harness) waits for ever."""
     global _TRACKER_RELEASE_REGISTERED
     if not _TRACKER_RELEASE_REGISTERED:
         _TRACKER_RELEASE_REGISTERED = True

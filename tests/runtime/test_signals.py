@@ -1,6 +1,6 @@
 """Signals and stuck processes around a ``-w 2`` run, as a user's shell or a batch system
 sends them: no traceback on any path, a stop honoured while a worker hangs, and a
-resource-tracker process stopped with SIGSTOP does not hold the exit.  Each run is a real
+resource-tracker process stopped with SIGSTOP does not outlive the run.  Each run is a real
 ``bin/es.py`` process (with the test task of ``paralleltasks`` registered)."""
 
 from __future__ import annotations
@@ -125,8 +125,9 @@ def test_sigterm_is_honoured_while_a_worker_hangs_and_resume_is_identical(tmp_pa
 
 
 def test_a_stopped_resource_tracker_does_not_hold_the_exit(tmp_path):
-    """multiprocessing's resource tracker (a child of every -w N run) stopped with
-    SIGSTOP: the run finishes and exits instead of waiting for it for ever."""
+    """multiprocessing's resource tracker (a child of every -w N run, sharing its stderr)
+    stopped with SIGSTOP: the run finishes, and the tracker does not outlive it holding
+    the output pipes open (reading them would wait for ever)."""
     proc = _es("-f", str(_ini(tmp_path, 0.004)), "-o", str(tmp_path / "o"), "-w", "2", "-q")
     assert proc.stdout.readline().startswith("Seed 1 (")
     trackers = [pid for pid, cmd in _children(proc.pid).items() if "resource_tracker" in cmd]
