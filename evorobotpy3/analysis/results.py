@@ -157,6 +157,10 @@ def _param_size(folder: Path, seed: int, nparams: int) -> float | None:
 
 
 def _number(record: dict, key: str, path: Path, default: float | None = None) -> float:
+    """The number ``record[key]``; ``null`` (a value that was not finite) reads as -inf for
+    the fitness entries and as ``default`` otherwise."""
+    if key in record and record[key] is None and key in ("bestfit", "bestgfit"):
+        return -math.inf
     value = record.get(key, default)
     if value is None:
         raise ResultsError(f"{path}: missing '{key}'")

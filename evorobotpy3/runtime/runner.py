@@ -7,6 +7,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import re
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -189,25 +190,74 @@ def _finished(paths: runfiles.RunPaths, exp: Experiment) -> bool:
     return steps is not None and steps >= step_budget(exp)
 
 
+def _check_seeds(run_seeds: Sequence[int]) -> None:
+    """Every seed a run seed (ValueError otherwise); a range is checked at its ends."""
+    if isinstance(run_seeds, range) and run_seeds.step == 1:
+        if run_seeds:
+            seeds.check_run_seeds(run_seeds[0], len(run_seeds))
+        return
+    for seed in run_seeds:
+        seeds.check_run_seeds(int(seed))
+
+
+#: The name of a run file of some seed (the outputs of :class:`runfiles.RunPaths`).
+_RUN_FILE = re.compile(r"^(?:checkpointS|statS|bestS|bestgS|S|runS)(\d+)\.(?:npz|npy|fit|json)$")
+
+
+def _finished_count(folder: Path, run_seeds: Sequence[int], exp: Experiment) -> int:
+    """How many of ``run_seeds`` already finished in ``folder``: only the run summaries the
+    folder holds are read, so a large range of seeds costs nothing."""
+    try:
+        names = [p.name for p in Path(folder).glob("runS*.json")]
+    except OSError:
+        return 0
+    done = 0
+    for name in names:
+        text = name[len("runS"):-len(".json")]
+        if text.isdigit() and int(text) in run_seeds and _finished(
+                runfiles.RunPaths(folder, int(text)), exp):
+            done += 1
+    return done
+
+
+def _seeds_with_files(folder: Path, run_seeds: Sequence[int]) -> list[int]:
+    """The seeds of ``run_seeds`` that have any run file in ``folder`` (one folder listing,
+    so a large range of seeds costs nothing)."""
+    try:
+        names = [p.name for p in Path(folder).iterdir()]
+    except OSError:
+        return []
+    found = set()
+    for name in names:
+        match = _RUN_FILE.match(name)
+        if match and int(match.group(1)) in run_seeds:
+            found.add(int(match.group(1)))
+    return sorted(found)
+
+
 def preflight(exp: Experiment, folder: Path, run_seeds: Sequence[int],
               check_folder: bool = True, resume: bool = False, force: bool = False) -> int:
     """Everything that can fail before evolution starts, checked before anything is
-    written: the task and the strategy can be built from the settings, no seed's earlier
-    files would need ``resume`` or ``force`` that were not given, and the output folder
-    exists (it is created), is writable and has room for the runs' files.
-    Returns the number of parameters (for :func:`write_experiment_ini`).
+    written: the seeds are run seeds, the task and the strategy can be built from the
+    settings (and the strategy's state fits in memory), no seed's earlier files would need
+    ``resume`` or ``force`` that were not given, and the output folder exists (it is
+    created), is writable and has room for the runs' files.  ``run_seeds`` may be a large
+    range: only the files the folder holds are read.  Returns the number of parameters (for
+    :func:`write_experiment_ini`).
 
-    Raises ConfigError (settings, earlier files) or ValueError (folder)."""
+    Raises ConfigError (settings, earlier files) or ValueError (seeds, folder)."""
+    _check_seeds(run_seeds)
     task = exp.build_task()
     try:
-        pending = [s for s in run_seeds if not _finished(runfiles.RunPaths(folder, s), exp)]
+        pending = len(run_seeds) - _finished_count(folder, run_seeds, exp)
         run = Run(exp, task, run_seeds[0] if run_seeds else 1, folder, SerialEvaluator(task))
-        for seed in pending:
-            paths = runfiles.RunPaths(folder, seed)
-            if not (resume or force) and any(p.exists() for p in paths.outputs):
-                raise ConfigError(existing_run_message(paths, exp))
         if check_folder:
-            runfiles.check_output_folder(folder, run.estimated_file_bytes() * len(pending))
+            runfiles.check_output_folder(folder, run.estimated_file_bytes() * pending)
+        if not (resume or force):
+            for seed in _seeds_with_files(folder, run_seeds):
+                paths = runfiles.RunPaths(folder, seed)
+                if not _finished(paths, exp):
+                    raise ConfigError(existing_run_message(paths, exp))
         return task.nparams
     finally:
         task.close()
@@ -227,6 +277,7 @@ def evolve(exp: Experiment, run_seeds: Sequence[int], folder: Path, workers: int
     its checkpoint and those not begun start from the beginning.
     """
     folder = Path(folder)
+    _check_seeds(run_seeds)
     task = exp.build_task()
     own_evaluator = evaluator is None
     if evaluator is None:
@@ -345,6 +396,7 @@ def write_experiment_ini(exp: Experiment, folder: Path, nparams: int | None = No
     size = f"; {nparams} parameters" if nparams else ""
     lines = [f"# resolved from {exp.path} ({variant_label(exp.algo, exp.algo_opts)}){size}",
              "[EXP]", f"environment = {exp.environment}", f"algo = {exp.algo}"]
+    lines += [f"{k} = {v}" for k, v in exp.exp_opts.items()]
     for section, values in (("ALGO", exp.algo_opts), ("POLICY", exp.policy_opts),
                             ("ENV", exp.env_opts)):
         if not values:

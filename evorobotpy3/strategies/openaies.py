@@ -63,6 +63,9 @@ class OpenAIES(Strategy):
     state_fields = ("theta", "adam_m", "adam_v", "t", "_directions")
     foreign_options = {"symmetric": ForeignOption(
         "OpenAI-ES always evaluates mirrored pairs (symmetric sampling is its only mode)")}
+    state_checks = {"theta": "finite", "adam_m": "finite", "adam_v": "nonnegative",
+                    "t": "nonnegative", "_directions": "finite"}
+    tell_counter = "t"
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
@@ -77,6 +80,12 @@ class OpenAIES(Strategy):
     @classmethod
     def evaluations_per_generation(cls, d: int, opts: Mapping[str, Any] | None = None) -> int:
         return 2 * sample_count(d, cls.resolve(opts)["samplesize"])
+
+    @classmethod
+    def state_shapes(cls, d: int, opts: Mapping[str, Any] | None = None
+                     ) -> dict[str, tuple[int, ...]]:
+        pairs = int(cls.resolve(opts)["samplesize"])
+        return {"theta": (d,), "adam_m": (d,), "adam_v": (d,), "t": (), "_directions": (pairs, d)}
 
     @property
     def center(self) -> np.ndarray:

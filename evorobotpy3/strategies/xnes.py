@@ -98,6 +98,8 @@ class XNES(GaussianES):
                "best half, step 1/(λ/2)", choices=tuple(TABLES)),
     )
     state_fields = ("theta", "sigma", "B", "directions", "steps", "asked")
+    state_checks = {"theta": "finite", "sigma": "positive", "B": "finite",
+                    "directions": "finite", "steps": "finite"}
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
@@ -115,6 +117,12 @@ class XNES(GaussianES):
     def _computed_options(self) -> dict[str, Any]:
         return {**super()._computed_options(), "eta_sigma": self.eta_sigma,
                 "eta_B": self.eta_B}
+    @classmethod
+    def state_shapes(cls, d: int, opts: Mapping[str, Any] | None = None
+                     ) -> dict[str, tuple[int, ...]]:
+        lam = cls.directions_per_generation(d, opts)
+        return {"theta": (d,), "sigma": (), "B": (d, d), "directions": (lam, d),
+                "steps": (lam, d), "asked": ()}
 
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         s = gaussian_directions(rng, self.lam, self.d)
