@@ -34,7 +34,8 @@ from .strategies.strategy import Strategy
 from .task import Task, TaskSpec
 
 __all__ = ["EXP_OPTIONS", "LOOP_OPTIONS", "RUN_EXP_OPTIONS", "RUN_LENGTH_OPTIONS", "SECTIONS",
-           "Experiment", "find_experiment_file", "load_experiment"]
+           "TIMEOUT_FACTOR", "TIMEOUT_FLOOR", "Experiment", "find_experiment_file",
+           "load_experiment"]
 
 SECTIONS = ("EXP", "ALGO", "POLICY", "ENV")
 
@@ -47,13 +48,19 @@ def _timeout_check(value: float) -> str | None:
     return f"must be 0 (auto), -1 (never) or a number of seconds > 0, got {value}"
 
 
+#: Automatic job timeout: this many times the slowest job of the run so far ...
+TIMEOUT_FACTOR = 10.0
+#: ... and never less than this many seconds (the first jobs, and jitter on a busy machine).
+TIMEOUT_FLOOR = 60.0
+
 #: [EXP] options that decide neither the numbers nor the length of a run (not in the
 #: settings fingerprint): how the run is carried out.
 RUN_EXP_OPTIONS: tuple[Option, ...] = (
     Option("worker_timeout", float, 0.0, "seconds a -w N worker may spend on one job before "
            "it counts as hung: it is then killed and replaced, and its jobs are evaluated "
-           "again with the same seeds (the numbers do not change); 0 = 10 times the slowest "
-           "job of the run so far, at least 60 s; -1 = wait for ever",
+           "again with the same seeds (the numbers do not change); 0 = "
+           f"{TIMEOUT_FACTOR:g} times the slowest job of the run so far, at least "
+           f"{TIMEOUT_FLOOR:g} s; -1 = wait for ever",
            check=_timeout_check, allowed="0 (auto), -1 (never) or a number > 0"),
 )
 

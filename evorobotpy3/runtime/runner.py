@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import seeds
-from ..config import LOOP_OPTIONS, Experiment
+from ..config import LOOP_OPTIONS, TIMEOUT_FACTOR, TIMEOUT_FLOOR, Experiment
 from ..options import ConfigError
 from ..task import Task
 from ..variants import PAPER_VARIANTS, parse_label, variant_label
@@ -87,8 +87,8 @@ def describe(exp: Experiment, task: Task) -> list[str]:
     k = exp.strategy_cls.evaluations_per_generation(task.nparams, exp.strategy_opts)
     used = exp.resolved_strategy_options(task.nparams)
     lines.append(f"algorithm    {exp.algo} ({variant_label(exp.algo, exp.algo_opts)})")
-    for section, values in (("ALGO", exp.algo_opts), ("POLICY", exp.policy_opts),
-                            ("ENV", exp.env_opts)):
+    for section, values in (("EXP", exp.exp_opts), ("ALGO", exp.algo_opts),
+                            ("POLICY", exp.policy_opts), ("ENV", exp.env_opts)):
         if not values:
             continue
         lines.append(f"[{section}]")
@@ -96,6 +96,9 @@ def describe(exp: Experiment, task: Task) -> list[str]:
             shown = f"{value!s}"
             if section == "ALGO" and name in used and used[name] != value:
                 shown += f" -> {format_value(used[name])}"
+            elif section == "EXP" and name == "worker_timeout" and value == 0:
+                shown += (f" -> {TIMEOUT_FACTOR:g} x the slowest job, at least "
+                          f"{TIMEOUT_FLOOR:g} s")
             lines.append(f"  {name:<20} {shown:<14} ({exp.sources.get((section, name), '?')})")
         if section == "ALGO" and exp.unused_opts:
             lines.append(f"  not used by {exp.algo}:")

@@ -22,9 +22,9 @@ sentinel or a closed pipe; it is replaced and its in-flight jobs go back to the 
 same genome and job seed, so the same numbers.  A worker that stops answering (stopped by
 SIGSTOP, stuck in a native library) is treated the same way once its current job has run
 longer than the job timeout – ``[EXP] worker_timeout`` seconds, or by default
-:data:`TIMEOUT_FACTOR` times the slowest job of the run so far and at least
-:data:`TIMEOUT_FLOOR` – it is killed and replaced, with a one-line notice.  A job that
-raises ends the batch with an :class:`~evorobotpy3.runtime.evaluation.EvaluationError`
+:data:`~evorobotpy3.config.TIMEOUT_FACTOR` times the slowest job of the run so far and at
+least :data:`~evorobotpy3.config.TIMEOUT_FLOOR` – it is killed and replaced, with a
+one-line notice.  A job that raises ends the batch with an :class:`~evorobotpy3.runtime.evaluation.EvaluationError`
 carrying the worker's message.  While the parent waits it polls
 :attr:`~evorobotpy3.runtime.evaluation.Evaluator.stop_check`, so a stop request abandons
 the batch at once (:class:`~evorobotpy3.runtime.evaluation.StopRequested`).
@@ -54,14 +54,13 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from ..config import Experiment
+from ..config import TIMEOUT_FACTOR, TIMEOUT_FLOOR, Experiment
 from ..registry import get_task_spec, task_names
 from ..task import EvalResult
 from .evaluation import EvaluationError, Evaluator, StopRequested
 
-__all__ = ["MAX_DEATHS_PER_JOB", "MAX_WORKERS_PER_CORE", "PREFETCH", "START_TIMEOUT",
-           "SINGLE_THREAD_ENV", "TIMEOUT_FACTOR", "TIMEOUT_FLOOR", "ProcessEvaluator",
-           "check_worker_count", "usable_cores"]
+__all__ = ["MAX_DEATHS_PER_JOB", "MAX_WORKERS_PER_CORE", "PREFETCH", "SINGLE_THREAD_ENV",
+           "START_TIMEOUT", "ProcessEvaluator", "check_worker_count", "usable_cores"]
 
 #: Environment of a worker at start: one BLAS/OpenMP thread each.
 SINGLE_THREAD_ENV = {name: "1" for name in (
@@ -77,10 +76,6 @@ PREFETCH = 2
 #: Seconds a stopping worker may take before it is killed.
 _STOP_GRACE = 2.0
 
-#: Automatic job timeout: this many times the slowest job of the run so far ...
-TIMEOUT_FACTOR = 10.0
-#: ... and never less than this many seconds (the first jobs, and jitter on a busy machine).
-TIMEOUT_FLOOR = 60.0
 #: Seconds a new worker may take to start before it is replaced; doubled after each
 #: replacement, so a machine too busy to start one in time is not given up on.
 START_TIMEOUT = 120.0
