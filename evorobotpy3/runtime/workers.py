@@ -24,9 +24,9 @@ SIGSTOP, stuck in a native library) is treated the same way once its current job
 longer than the job timeout – ``[EXP] worker_timeout`` seconds, or by default
 :data:`~evorobotpy3.config.TIMEOUT_FACTOR` times the slowest job of the run so far and at
 least :data:`~evorobotpy3.config.TIMEOUT_FLOOR` – it is killed and replaced, with a
-one-line notice.  A job that raises ends the batch with an :class:`~evorobotpy3.runtime.evaluation.EvaluationError`
-carrying the worker's message.  While the parent waits it polls
-:attr:`~evorobotpy3.runtime.evaluation.Evaluator.stop_check`, so a stop request abandons
+one-line notice.  A job that raises ends the batch with an
+:class:`~evorobotpy3.runtime.evaluation.EvaluationError` carrying the worker's message.
+While the parent waits it polls :attr:`~evorobotpy3.runtime.evaluation.Evaluator.stop_check`, so a stop request abandons
 the batch at once (:class:`~evorobotpy3.runtime.evaluation.StopRequested`).
 
 Workers ignore SIGINT and SIGTERM (the parent decides when to stop and stops them), from
