@@ -26,7 +26,8 @@ longer than the job timeout – ``[EXP] worker_timeout`` seconds, or by default
 least :data:`~evorobotpy3.config.TIMEOUT_FLOOR` – it is killed and replaced, with a
 one-line notice.  A job that raises ends the batch with an
 :class:`~evorobotpy3.runtime.evaluation.EvaluationError` carrying the worker's message.
-While the parent waits it polls :attr:`~evorobotpy3.runtime.evaluation.Evaluator.stop_check`, so a stop request abandons
+While the parent waits it polls
+:attr:`~evorobotpy3.runtime.evaluation.Evaluator.stop_check`, so a stop request abandons
 the batch at once (:class:`~evorobotpy3.runtime.evaluation.StopRequested`).
 
 Workers ignore SIGINT and SIGTERM (the parent decides when to stop and stops them), from
