@@ -404,5 +404,15 @@ def check_output_folder(folder: Path, need_bytes: int = 0) -> None:
 def _check_free(folder: Path, where: Path, need_bytes: int) -> None:
     free = shutil.disk_usage(where).free
     if free < need_bytes:
-        raise ValueError(f"output folder {folder}: {free / 1e6:.1f} MB free on its disk, the "
-                         f"run files need about {need_bytes / 1e6:.1f} MB")
+        raise ValueError(f"output folder {folder}: {_size(free)} free on its disk, the "
+                         f"run files need about {_size(need_bytes)}")
+
+
+def _size(nbytes: float) -> str:
+    """A byte count for people: 3 significant digits and the unit that fits (kB … PB)."""
+    value, unit = float(nbytes), "bytes"
+    for unit in ("bytes", "kB", "MB", "GB", "TB", "PB"):
+        if value < 1000.0 or unit == "PB":
+            break
+        value /= 1000.0
+    return f"{value:.3g} {unit}"

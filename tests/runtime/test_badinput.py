@@ -305,7 +305,7 @@ def test_too_little_disk_space_is_found_before_the_run(tmp_path, capsys, monkeyp
     monkeypatch.setattr(runfiles.shutil, "disk_usage", tiny)
     code, _, err = _main(["-f", str(BASE), "-o", str(target), "--variants",
                           "CMA-ES,xNES_s", "-n", "3"], capsys)
-    _assert_one_line(code, err, ["MB free", "need about"], str(target / "CMA-ES"))
+    _assert_one_line(code, err, ["free on its disk", "need about"], str(target / "CMA-ES"))
     assert not list(target.rglob("*.npy")) and not list(target.rglob("experiment.ini"))
 
 
