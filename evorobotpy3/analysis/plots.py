@@ -18,6 +18,7 @@ run's last recorded value (the best-so-far fitness is a step function of the ste
 from __future__ import annotations
 
 import math
+import textwrap
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -345,6 +346,16 @@ def convergence_figure(task: TaskResults, metric: Metric, log_scale: bool | None
     return figure
 
 
+def _fit_width(text: str, figure: plt.Figure, fontsize: float = 10.0,
+               share: float = 1.0) -> str:
+    """``text`` with each line wrapped to the width of the figure (or ``share`` of it), so
+    that a caption never runs off a narrow figure (one panel, two variants)."""
+    # an average character of the default sans-serif font is about 0.55 em wide
+    chars = max(20, int(share * figure.get_figwidth() * 72.0 / (0.58 * fontsize)))
+    return "\n".join(wrapped for line in text.split("\n")
+                     for wrapped in (textwrap.wrap(line, chars) or [""]))
+
+
 def _legend_table(figure: plt.Figure, handles: dict[str, Line2D], curves: dict[str, Curve],
                   same_n: bool, title: str) -> None:
     """One legend above the panels, under ``title``, laid out as a table: a row per
@@ -366,7 +377,8 @@ def _legend_table(figure: plt.Figure, handles: dict[str, Line2D], curves: dict[s
     figure.legend([handles[e] if e else blank for e in entries],
                   [(e if same_n else f"{e} (n={curves[e].runs})") if e else "" for e in entries],
                   loc="outside upper center", ncol=columns, fontsize=8, handlelength=3.4,
-                  frameon=False, columnspacing=1.6, title=title, alignment="center",
+                  frameon=False, columnspacing=1.6, title=_fit_width(title, figure),
+                  alignment="center",
                   title_fontproperties={"size": 10})
 
 
@@ -440,8 +452,8 @@ def violin_figure(task: TaskResults, metric: Metric, log_scale: bool | None = No
         if floor is not None:
             note = f"\n{_floor_line(axes, floor, metric, y=math.log10(floor))}"
     axes.set_ylabel(ylabel)
-    axes.set_title(f"{task.name}: final performance\nviolin: density of the runs; bar: "
-                   f"median; dots: runs{note}", fontsize=10)
+    axes.set_title(_fit_width(f"{task.name}: final performance\nviolin: density of the runs; "
+                              f"bar: median; dots: runs{note}", figure), fontsize=10)
     axes.grid(True, axis="y", alpha=0.3)
     return figure
 
@@ -498,8 +510,9 @@ def scatter_figure(task: TaskResults, metric: Metric, rho: float, pvalue: float,
     axes.set_ylabel(_quantity(metric, final=True))
     rho_text = "—" if not math.isfinite(rho) else f"{rho:.3f}".replace("-", "−")
     p_text = "—" if not math.isfinite(pvalue) else f"{pvalue:.3g}"
-    axes.set_title(f"{task.name}: parameter size against performance\nSpearman ρ = "
-                   f"{rho_text} (p = {p_text}, {len(everything)} runs){note}", fontsize=10)
+    axes.set_title(_fit_width(f"{task.name}: parameter size against performance\nSpearman "
+                              f"ρ = {rho_text} (p = {p_text}, {len(everything)} runs){note}",
+                              figure, share=0.75), fontsize=10)
     axes.grid(True, alpha=0.3)
     if labels:
         axes.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0),

@@ -190,6 +190,22 @@ def test_figures_of_twelve_variants_are_readable(twelve, build):
     plt.close(figure)
 
 
+@pytest.fixture(scope="module")
+def pair(tmp_path_factory) -> results.TaskResults:
+    """Two variants of one family (one panel, the narrowest figures), 5 runs each."""
+    root = make_task(tmp_path_factory.mktemp("fig") / "aggregation",
+                     {"CMA-ES": (1.1, 1.6, 400.0), "CMA-ES_s": (1.4, 0.6, 380.0)},
+                     seeds=(1, 2, 3, 4, 5), noise=0.1)
+    return results.load_tasks([root])[0]
+
+
+@pytest.mark.parametrize("build", ["convergence", "violins", "scatter"])
+def test_figures_of_two_variants_are_readable(pair, build):
+    figure = _figure(build, pair, results.FITNESS)
+    assert_readable(figure)
+    plt.close(figure)
+
+
 @pytest.mark.parametrize("build", ["convergence", "violins", "scatter"])
 def test_log_axes_say_where_zeros_are_drawn(rosenbrock, build):
     figure = _figure(build, rosenbrock, results.ROSENBROCK)
