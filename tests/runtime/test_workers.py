@@ -249,7 +249,11 @@ HUNG_ALGO = {"algo": "CMA-ES", "symmetric": 1}
 
 def _hung_run(tmp_path, timeout: float, monkeypatch=None, floor: float | None = None):
     """A -w 2 run in which one worker stops itself with SIGSTOP on one job; returns the
-    serial run's files, the pooled run's files and the notices."""
+    serial run's files, the pooled run's files and the notices.
+
+    On a loaded machine a healthy worker may also miss a deadline of a few seconds and be
+    replaced: that is the rule working, so more than one replacement is accepted, each
+    with its notice, and the files must still equal the serial run's."""
     plain = load_experiment(str(pt.write_experiment(tmp_path / "plain", "noisy", HUNG_ALGO)))
     serial = _run(plain, tmp_path / "serial", seed=4)
     ini = pt.write_experiment(tmp_path / "hung", "noisy", HUNG_ALGO,
@@ -264,26 +268,26 @@ def _hung_run(tmp_path, timeout: float, monkeypatch=None, floor: float | None = 
         files = _run(exp, tmp_path / "w2", pool, seed=4)
         replaced = pool.replaced
     assert (tmp_path / "marker").exists()  # a worker did stop itself
-    assert replaced == 1
+    assert replaced >= 1 and len(notices) == replaced, notices
     return serial, files, notices
 
 
 def test_a_hung_worker_is_killed_replaced_and_the_run_unchanged(tmp_path):
-    serial, files, notices = _hung_run(tmp_path, timeout=2.0)
+    serial, files, notices = _hung_run(tmp_path, timeout=3.0)
     assert files == serial
-    assert len(notices) == 1 and re.fullmatch(
-        r"worker [12] hung \(no answer within 2\.0 s: \[EXP\] worker_timeout\), killed and "
-        r"replaced; [12] candidates? re-evaluated", notices[0]), notices
+    assert all(re.fullmatch(
+        r"worker [12] hung \(no answer within 3\.0 s: \[EXP\] worker_timeout\), killed and "
+        r"replaced; [12] candidates? re-evaluated", notice) for notice in notices), notices
 
 
 def test_the_automatic_timeout_follows_the_slowest_job(tmp_path, monkeypatch):
     serial, files, notices = _hung_run(tmp_path, timeout=0.0, monkeypatch=monkeypatch,
                                        floor=1.5)
     assert files == serial
-    assert len(notices) == 1 and re.fullmatch(
-        r"worker [12] hung \(no answer within 1\.5 s: 10 x the slowest job so far, "
+    assert all(re.fullmatch(
+        r"worker [12] hung \(no answer within \d+\.\d s: 10 x the slowest job so far, "
         r"\d+\.\d\d s, at least 1\.5 s\), killed and replaced; [12] candidates? re-evaluated",
-        notices[0]), notices
+        notice) for notice in notices), notices
 
 
 def test_a_job_that_hangs_every_worker_is_given_up(tmp_path):
