@@ -8,10 +8,11 @@ paper default depends on d use the sentinel 0 ("auto") and are resolved here.
 from __future__ import annotations
 
 from ..options import Option
+from .ranking import TABLES
 from .strategy import default_samplesize
 
-__all__ = ["SAMPLESIZE", "SYMMETRIC", "WDECAY", "auto_nes_rate", "nes_rate", "positive_rate",
-           "sample_count"]
+__all__ = ["ETA_THETA", "SAMPLESIZE", "SYMMETRIC", "WDECAY", "auto_nes_rate", "nes_rate",
+           "positive_rate", "sample_count", "utilities_option"]
 
 
 def _samplesize_check(value: int) -> str | None:
@@ -38,6 +39,23 @@ def nes_rate(name: str, doc: str) -> Option:
     """A NES rate whose default min(1/d, 0.25) (Table 6) is selected by 0."""
     return Option(name, float, 0.0, doc + "; 0 = min(1/d, 0.25) (Table 6)", low=0.0,
                   allowed="0 (auto) or a number > 0")
+
+
+ETA_THETA = positive_rate("eta_theta", 1.0, "learning rate η_θ of the centre (Table 6)")
+
+#: What each rank-utility table of :data:`~evorobotpy3.strategies.ranking.TABLES` does.
+_UTILITIES = {"linear": "best half, step 1/(λ/2)",
+              "nes": "textbook log shaping with −1/λ baseline"}
+
+
+def utilities_option(default: str, paper_note: str = "") -> Option:
+    """The NES ``utilities`` option; ``default`` is described first, with ``paper_note``."""
+    names = [default] + [name for name in TABLES if name != default]
+    note = f" ({paper_note})" if paper_note else ""
+    described = [f"{name} = {_UTILITIES[name]}" + (note if name == default else "")
+                 for name in names]
+    return Option("utilities", str, default, "rank utilities: " + "; ".join(described),
+                  choices=tuple(TABLES))
 
 
 def sample_count(d: int, samplesize: int) -> int:

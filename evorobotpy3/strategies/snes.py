@@ -30,9 +30,17 @@ from typing import Any
 
 import numpy as np
 
-from ..options import Option
 from .esbase import GaussianES
-from .esoptions import SAMPLESIZE, SYMMETRIC, WDECAY, auto_nes_rate, nes_rate, positive_rate
+from .esoptions import (
+    ETA_THETA,
+    SAMPLESIZE,
+    SYMMETRIC,
+    WDECAY,
+    auto_nes_rate,
+    nes_rate,
+    positive_rate,
+    utilities_option,
+)
 from .ranking import TABLES
 from .sampling import gaussian_directions
 
@@ -46,11 +54,9 @@ class SNES(GaussianES):
     options = (
         SAMPLESIZE, SYMMETRIC, WDECAY,
         positive_rate("sigma0", 1.0, "initial σ_i of every coordinate (Table 6)"),
-        positive_rate("eta_theta", 1.0, "learning rate η_θ of the centre (Table 6)"),
+        ETA_THETA,
         nes_rate("eta_sigma", "learning rate η_σ of the standard deviations"),
-        Option("utilities", str, "linear",
-               "rank utilities: linear = best half, step 1/(λ/2) (Table 6); nes = "
-               "textbook log shaping with −1/λ baseline", choices=tuple(TABLES)),
+        utilities_option("linear", "Table 6"),
     )
     state_fields = ("theta", "sigma", "directions", "asked")
     state_checks = {"theta": "finite", "sigma": "positive", "directions": "finite"}

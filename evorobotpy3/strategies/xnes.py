@@ -38,16 +38,17 @@ from typing import Any
 
 import numpy as np
 
-from ..options import Option
 from .denseops import gemm_update
 from .esbase import GaussianES
 from .esoptions import (
+    ETA_THETA,
     SAMPLESIZE,
     SYMMETRIC,
     WDECAY,
     auto_nes_rate,
     nes_rate,
     positive_rate,
+    utilities_option,
 )
 from .ranking import TABLES
 from .sampling import gaussian_directions
@@ -90,12 +91,10 @@ class XNES(GaussianES):
     options = (
         SAMPLESIZE, SYMMETRIC, WDECAY,
         positive_rate("sigma0", 1.0, "initial global step size σ (A0 = I: σ = 1, B = I)"),
-        positive_rate("eta_theta", 1.0, "learning rate η_θ of the centre (Table 6)"),
+        ETA_THETA,
         nes_rate("eta_sigma", "learning rate η_σ of the global step size"),
         nes_rate("eta_B", "learning rate η_B of the shape matrix B"),
-        Option("utilities", str, "nes",
-               "rank utilities: nes = textbook log shaping with −1/λ baseline; linear = "
-               "best half, step 1/(λ/2)", choices=tuple(TABLES)),
+        utilities_option("nes"),
     )
     state_fields = ("theta", "sigma", "B", "directions", "steps", "asked")
     state_checks = {"theta": "finite", "sigma": "positive", "B": "finite",
