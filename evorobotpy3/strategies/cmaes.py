@@ -45,7 +45,7 @@ import numpy as np
 from ..options import ConfigError, Option
 from .denseops import gemm_update
 from .esbase import GaussianES
-from .esoptions import SAMPLESIZE, SYMMETRIC, WDECAY, positive_rate
+from .esoptions import VARIANT_OPTIONS, positive_rate
 from .ranking import cma_log_table
 from .sampling import gaussian_directions
 from .strategy import StateError
@@ -101,7 +101,7 @@ class CMAES(GaussianES):
 
     name = "CMA-ES"
     options = (
-        SAMPLESIZE, SYMMETRIC, WDECAY,
+        *VARIANT_OPTIONS,
         positive_rate("sigma0", 0.5, "initial step size σ0 (Table 6 StepSize)"),
         positive_rate("eta_theta", 1.0, "learning rate c_m of the centre θ (Table 6 η_θ)"),
         Option("mu", int, 0, "parents μ; 0 = half of the evaluated population", low=0),

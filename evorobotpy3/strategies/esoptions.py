@@ -11,8 +11,8 @@ from ..options import Option
 from .ranking import TABLES
 from .strategy import default_samplesize
 
-__all__ = ["ETA_THETA", "SAMPLESIZE", "SYMMETRIC", "WDECAY", "auto_nes_rate", "nes_rate",
-           "positive_rate", "sample_count", "utilities_option"]
+__all__ = ["ETA_THETA", "SAMPLESIZE", "SYMMETRIC", "VARIANT_OPTIONS", "WDECAY",
+           "auto_nes_rate", "nes_rate", "positive_rate", "sample_count", "utilities_option"]
 
 
 def _samplesize_check(value: int) -> str | None:
@@ -28,6 +28,9 @@ SYMMETRIC = Option("symmetric", int, 0,
 WDECAY = Option("wdecay", int, 0,
                 "1 = after the update θ ← θ − η·0.005·θ (_wd variants; Algorithms A1–A3)",
                 choices=(0, 1))
+
+#: The three options that make an ES's four variants, first in each ES's option list.
+VARIANT_OPTIONS = (SAMPLESIZE, SYMMETRIC, WDECAY)
 
 
 def positive_rate(name: str, default: float, doc: str) -> Option:

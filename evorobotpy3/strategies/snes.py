@@ -33,9 +33,7 @@ import numpy as np
 from .esbase import GaussianES
 from .esoptions import (
     ETA_THETA,
-    SAMPLESIZE,
-    SYMMETRIC,
-    WDECAY,
+    VARIANT_OPTIONS,
     auto_nes_rate,
     nes_rate,
     positive_rate,
@@ -52,7 +50,7 @@ class SNES(GaussianES):
 
     name = "sNES"
     options = (
-        SAMPLESIZE, SYMMETRIC, WDECAY,
+        *VARIANT_OPTIONS,
         positive_rate("sigma0", 1.0, "initial σ_i of every coordinate (Table 6)"),
         ETA_THETA,
         nes_rate("eta_sigma", "learning rate η_σ of the standard deviations"),

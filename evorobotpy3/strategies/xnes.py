@@ -42,9 +42,7 @@ from .denseops import gemm_update
 from .esbase import GaussianES
 from .esoptions import (
     ETA_THETA,
-    SAMPLESIZE,
-    SYMMETRIC,
-    WDECAY,
+    VARIANT_OPTIONS,
     auto_nes_rate,
     nes_rate,
     positive_rate,
@@ -89,7 +87,7 @@ class XNES(GaussianES):
 
     name = "xNES"
     options = (
-        SAMPLESIZE, SYMMETRIC, WDECAY,
+        *VARIANT_OPTIONS,
         positive_rate("sigma0", 1.0, "initial global step size σ (A0 = I: σ = 1, B = I)"),
         ETA_THETA,
         nes_rate("eta_sigma", "learning rate η_σ of the global step size"),
