@@ -189,24 +189,29 @@ def _ini(tmp_path: Path, budget: float) -> Path:
 @pytest.mark.mpi
 @needs_mpi
 def test_cli_prints_once_and_sigterm_stops_every_rank(tmp_path):
-    ini = _ini(tmp_path, 0.004)
-    serial = tmp_path / "serial"
-    done = subprocess.run([sys.executable, str(ROOT / "bin" / "es.py"), "-f", str(ini), "-o",
-                           str(serial), "-q"], capture_output=True, text=True, env=_env(),
-                          timeout=300)
-    assert done.returncode == 0, done.stderr
-    out = tmp_path / "mpi"
-    command = [MPIEXEC, "-n", "2", sys.executable, str(ROOT / "bin" / "es.py"), "-f",
-               str(ini), "-o", str(out), "-q"]
-    proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=_env())
-    deadline = time.monotonic() + 120
-    while not (out / "statS1.npy").exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGTERM)
-    stdout, stderr = proc.communicate(timeout=120)  # a deadlock would time out here
-    if proc.returncode == 0:  # the run ended before the signal landed: nothing to resume
-        pytest.skip("the run finished before SIGTERM arrived")
+    for budget in (0.004, 0.016, 0.064):  # a loaded machine may finish before the signal
+        folder = tmp_path / f"budget{budget}"
+        folder.mkdir()
+        ini = _ini(folder, budget)
+        serial = folder / "serial"
+        done = subprocess.run([sys.executable, str(ROOT / "bin" / "es.py"), "-f", str(ini),
+                               "-o", str(serial), "-q"], capture_output=True, text=True,
+                              env=_env(), timeout=300)
+        assert done.returncode == 0, done.stderr
+        out = folder / "mpi"
+        command = [MPIEXEC, "-n", "2", sys.executable, str(ROOT / "bin" / "es.py"), "-f",
+                   str(ini), "-o", str(out), "-q"]
+        proc = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True, env=_env())
+        deadline = time.monotonic() + 120
+        while not (out / "statS1.npy").exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGTERM)
+        stdout, stderr = proc.communicate(timeout=120)  # a deadlock would time out here
+        if proc.returncode != 0:
+            break
+    else:
+        pytest.fail("every run finished before SIGTERM arrived")
     assert proc.returncode == 143, stderr  # 128 + SIGTERM
     assert stdout.count("Seed 1: interrupted") == 1, stdout  # rank 0 only
     assert stderr.count("stopping after this generation") == 1, stderr

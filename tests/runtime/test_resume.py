@@ -159,17 +159,22 @@ def test_replications_resume_at_the_one_that_was_running(tmp_path):
 def test_signal_stops_after_a_generation_with_its_exit_code(tmp_path, sig, code):
     """Ctrl-C (SIGINT to the whole process group, workers included) and a batch system's
     SIGTERM: the run saves the last completed generation and exits 128 + signal."""
-    ini = _write_ini(tmp_path, {"algo": "xNES", "symmetric": 1}, budget=0.4, saveeach=5.0)
-    full = _reference(ini, tmp_path / "full", [1])[1]
-    part = tmp_path / "part"
-    proc = _es("-f", str(ini), "-o", str(part), "-w", "2", start_new_session=True)
-    assert proc.stdout is not None
-    assert proc.stdout.readline().startswith("Seed 1 (")
-    time.sleep(0.2)
-    os.killpg(proc.pid, sig)
-    out, err = proc.communicate(timeout=120)
-    if proc.returncode == 0:
-        pytest.skip("the run finished before the signal arrived")
+    for budget in (0.4, 1.6, 6.4):  # a loaded machine may finish before the signal lands
+        folder = tmp_path / f"budget{budget}"
+        ini = _write_ini(folder, {"algo": "xNES", "symmetric": 1}, budget=budget,
+                         saveeach=5.0)
+        full = _reference(ini, folder / "full", [1])[1]
+        part = folder / "part"
+        proc = _es("-f", str(ini), "-o", str(part), "-w", "2", start_new_session=True)
+        assert proc.stdout is not None
+        assert proc.stdout.readline().startswith("Seed 1 (")
+        time.sleep(0.2)
+        os.killpg(proc.pid, sig)
+        out, err = proc.communicate(timeout=120)
+        if proc.returncode != 0:
+            break
+    else:
+        pytest.fail("every run finished before the signal arrived")
     assert proc.returncode == code, err
     assert f"{signal.Signals(sig).name}: stopping after this generation" in err
     assert "Traceback" not in err and not list(part.glob(".*.tmp"))
