@@ -19,10 +19,32 @@ import numpy as np
 
 from xdisc.core import NINPUTS, NOUTPUTS, Simulator
 
-__all__ = ["ENV_IDS", "SwarmAggregationEnv", "SwarmEnv", "SwarmForagingEnv", "register"]
+__all__ = ["ENV_IDS", "SwarmAggregationEnv", "SwarmEnv", "SwarmForagingEnv", "observation_bounds",
+           "register"]
+
+#: Columns of the four camera inputs in an observation.
+CAMERA_INPUTS = slice(8, 12)
+#: Relative margin of the camera's upper bound over the exact sector width.
+CAMERA_ROUNDING = 1e-12
 
 ENV_IDS = {"aggregation": "evorobotpy3/SwarmAggregation-v0",
            "foraging": "evorobotpy3/SwarmForaging-v0"}
+
+
+def observation_bounds(task: str, nrobots: int, fov: float,
+                       camera_units: str) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest and highest value of each input of each robot (see ``xdisc/README.md``): IR,
+    ground, battery and the foraging bias (always 1) in [0, 1]; the camera in [0, 1] as a
+    fraction of its sector or in [0, fov/2] radians.  The camera's upper bound is computed
+    with a relative margin of :data:`CAMERA_ROUNDING` for the rounding of a sum of spans."""
+    n_in = NINPUTS[task]
+    low = np.zeros((nrobots, n_in))
+    high = np.ones((nrobots, n_in))
+    half = 0.5 * fov * np.pi / 180.0                 # the sector's width, as core.pyx has it
+    full = 1.0 if camera_units == "fraction" else half
+    # a whole sector is a sum of spans scaled: it may land a few ulps above its exact value
+    high[:, CAMERA_INPUTS] = full * (1.0 + CAMERA_ROUNDING)
+    return low, high
 
 
 class SwarmEnv(gymnasium.Env):
@@ -41,9 +63,8 @@ class SwarmEnv(gymnasium.Env):
         self.nrobots = nrobots
         self.maxsteps = maxsteps
         self.render_mode = render_mode
-        n_in = NINPUTS[task]
-        high = np.full((nrobots, n_in), np.inf)
-        self.observation_space = gymnasium.spaces.Box(-high, high, dtype=np.float64)
+        self.observation_space = gymnasium.spaces.Box(
+            *observation_bounds(task, nrobots, fov, camera_units), dtype=np.float64)
         self.action_space = gymnasium.spaces.Box(-1.0, 1.0, (nrobots, NOUTPUTS),
                                                  dtype=np.float64)
 

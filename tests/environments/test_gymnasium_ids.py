@@ -5,13 +5,16 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import warnings
 
 import gymnasium
+import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 from helpers import ROOT
 
 import environments  # noqa: F401  (registers the ids)
+from xdisc.envs import CAMERA_ROUNDING, SwarmEnv
 
 SWARM_IDS = ("evorobotpy3/SwarmAggregation-v0", "evorobotpy3/SwarmForaging-v0")
 
@@ -47,5 +50,33 @@ def test_the_framework_never_imports_environments(tmp_path):
 def test_check_env_passes_on_the_swarm_ids(env_id, monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     env = gymnasium.make(env_id)
-    check_env(env.unwrapped)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
     env.close()
+    assert not [str(w.message) for w in caught], [str(w.message) for w in caught]
+
+
+@pytest.mark.parametrize("units", ["fraction", "radians"])
+@pytest.mark.parametrize("task", ["aggregation", "foraging"])
+def test_swarm_observations_stay_in_their_declared_bounds(task, units):
+    """The space is the inputs' real range: a crowded swarm moving at random never leaves the
+    box, and fills a whole camera sector (the bound, up to its rounding margin, is reached:
+    it is not loose)."""
+    for fov in (90.0, 120.0, 37.0):
+        env = SwarmEnv(task, nrobots=10, maxsteps=300, fov=fov, camera_units=units,
+                       arena=2500.0)
+        space = env.observation_space
+        assert space.low.min() == 0.0 and np.isfinite(space.high).all()
+        rng = np.random.default_rng(3)
+        highest = np.zeros(space.shape[1])
+        for episode in range(3):
+            obs, _ = env.reset(seed=episode)
+            done = False
+            while not done:
+                assert space.contains(obs), (fov, obs.max(axis=0), space.high[0])
+                highest = np.maximum(highest, obs.max(axis=0))
+                obs, _, terminated, truncated, _ = env.step(rng.uniform(-1, 1, (10, 4)))
+                done = terminated or truncated
+        full = space.high[0, 8] / (1.0 + CAMERA_ROUNDING)
+        assert (np.abs(highest[8:12] - full) < 1e-14).any(), (fov, highest, full)

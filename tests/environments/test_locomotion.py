@@ -211,6 +211,7 @@ def test_halfcheetah_v5_zero_action_episode_ends_after_the_documented_length():
     assert 15 <= steps <= 30  # a falling robot ends its episode after about 19-22 steps
 
 
+@pytest.mark.filterwarnings("ignore:.*is out of date.*:DeprecationWarning")  # -v0 ids, documented
 @pytest.mark.parametrize("env_id", list(loco.ENV_IDS))
 def test_gymnasium_check_env_passes(env_id, monkeypatch):
     """Render checks included, headless: "human" is declared only where a display exists."""
@@ -226,6 +227,7 @@ def test_gymnasium_check_env_passes(env_id, monkeypatch):
     assert "human" in loco.HopperEvolutionEnv().metadata["render_modes"]
 
 
+@pytest.mark.filterwarnings("ignore:.*is out of date.*:DeprecationWarning")  # -v0 ids, documented
 def test_register_is_idempotent_and_spaces_are_those_of_table_3():
     loco.register()
     loco.register()
