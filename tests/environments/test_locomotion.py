@@ -8,12 +8,11 @@ import math
 import gymnasium
 import numpy as np
 import pybullet
+import pybullet_envs_gymnasium.gym_locomotion_envs as PEER
 import pytest
 from gymnasium.utils.env_checker import check_env
 
 from environments import locomotion as loco
-
-PEER = pytest.importorskip("pybullet_envs_gymnasium.gym_locomotion_envs")
 
 ROBOTS = {
     "HalfCheetah": (loco.HalfCheetahStandardEnv, loco.HalfCheetahEvolutionEnv,

@@ -8,14 +8,12 @@ import numpy as np
 import pytest
 from helpers import ROOT
 
-pytest.importorskip("xdisc.core")
-
-import environments  # noqa: E402,F401  (registers the tasks and the Gymnasium ids)
-from environments.swarm import SwarmTask  # noqa: E402
-from evorobotpy3 import seeds  # noqa: E402
-from evorobotpy3.config import load_experiment  # noqa: E402
-from evorobotpy3.options import ConfigError  # noqa: E402
-from evorobotpy3.policy.policy import PolicyTask  # noqa: E402
+import environments  # noqa: F401  (registers the tasks and the Gymnasium ids)
+from environments.swarm import SwarmTask
+from evorobotpy3 import seeds
+from evorobotpy3.config import load_experiment
+from evorobotpy3.options import ConfigError
+from evorobotpy3.policy.policy import PolicyTask
 
 GYM_IDS = {"aggregation": "evorobotpy3/SwarmAggregation-v0",
            "foraging": "evorobotpy3/SwarmForaging-v0"}

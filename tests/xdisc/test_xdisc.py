@@ -9,8 +9,7 @@ import math
 import numpy as np
 import pytest
 
-xdisc = pytest.importorskip("xdisc.core")
-from xdisc import RADIUS, Simulator  # noqa: E402
+from xdisc import RADIUS, Simulator
 
 R = RADIUS
 FAR = [4000.0, 4000.0, 0.0]          # a parking spot for robots a test does not need

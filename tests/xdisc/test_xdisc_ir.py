@@ -19,8 +19,7 @@ import numpy as np
 import pytest
 from helpers import ROOT
 
-pytest.importorskip("xdisc.core")
-from xdisc import RADIUS, Simulator, irmodel  # noqa: E402
+from xdisc import RADIUS, Simulator, irmodel
 
 CALIBRATION = ROOT / "xdisc" / "calibration"
 PARK = [4000.0, 4000.0, 0.0]         # the robot not under test, > 2 m away

@@ -4,8 +4,7 @@ import math
 
 import numpy as np
 import pytest
-
-core = pytest.importorskip("xdisc.core")
+import xdisc.core as core
 
 
 def _bits(a):
