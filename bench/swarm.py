@@ -16,14 +16,14 @@ time of this process (``time.process_time``; wall-clock figures are reported too
     python bench/swarm.py --quick    # 2 x 250 steps, 2 repeats (a few seconds; CI)
     python bench/swarm.py --against 331fbe7    # this tree's xdisc against commit 331fbe7's
 
-``--against REF`` compares two builds of xdisc on the machine's load of the moment: it
-extracts ``setup.py`` and ``xdisc/`` of the git ref REF into a temporary directory
-(``git archive``), compiles them there (``setup.py build_ext --inplace``; ``--build-dir``
-keeps and reuses the build), and runs this tree's xdisc and that one in two long-lived worker
-processes, each importing its own xdisc through ``sys.path``.  They are driven in lockstep:
-every episode (N(0,1) parameters, 10 robots) runs on one build, then on the other, the order
-alternating between repeats, so both see the same minutes of the machine.  The last line
-gives each task's env steps/s of both builds and their ratio (this tree / REF), and the
+``--against REF`` compares two builds of xdisc on the machine's load of the moment: it extracts
+``setup.py`` and ``xdisc/`` of the git ref REF into a temporary directory (``git archive``),
+compiles them there (``setup.py build_ext --inplace``, which needs Cython in this environment;
+``--build-dir`` keeps and reuses the build), and runs this tree's xdisc and that one in two
+long-lived worker processes, each importing its own xdisc through ``sys.path``. They are driven
+in lockstep: every episode (N(0,1) parameters, 10 robots) runs on one build, then on the other,
+the order alternating between repeats, so both see the same minutes of the machine. The last
+line gives each task's env steps/s of both builds and their ratio (this tree / REF), and the
 steps each ran (builds whose sensing differs follow different trajectories: foraging episodes
 end when every battery is empty, so their lengths differ).
 """
@@ -31,6 +31,7 @@ end when every battery is empty, so their lengths differ).
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import io
 import json
 import os
@@ -191,15 +192,24 @@ def build_ref(ref: str, build_dir: Path | None) -> tuple[str, Path]:
     Into ``build_dir`` (kept; reused when it already holds that commit's build) or a new
     temporary directory.  Returns (commit, directory).
     """
-    commit = subprocess.run(["git", "rev-parse", "--verify", f"{ref}^{{commit}}"], cwd=ROOT,
-                            capture_output=True, text=True, check=True).stdout.strip()
+    found = subprocess.run(["git", "rev-parse", "--verify", f"{ref}^{{commit}}"], cwd=ROOT,
+                           capture_output=True, text=True)
+    if found.returncode != 0:
+        raise ValueError(f"--against {ref}: not a commit of this repository")
+    commit = found.stdout.strip()
     dest = build_dir if build_dir is not None else Path(tempfile.mkdtemp(prefix="xdisc-"))
-    stamp = dest / ".xdisc-commit"
+    stamp = dest / ".xdisc-commit"        # written once the build succeeded
+    ours = dest / ".xdisc-build"          # written before anything else: the folder is ours
     if stamp.exists() and stamp.read_text().strip() == commit:
         return commit, dest
     dest.mkdir(parents=True, exist_ok=True)
-    if any(dest.iterdir()) and not stamp.exists():
+    if any(dest.iterdir()) and not ours.exists():
         raise ValueError(f"--build-dir {dest} is not empty and holds no build of ours")
+    ours.touch()
+    if importlib.util.find_spec("Cython") is None:
+        raise ValueError(f"--against {ref} compiles that commit's xdisc and needs Cython in "
+                         "this environment: pip install cython")
+    stamp.unlink(missing_ok=True)
     shutil.rmtree(dest / "xdisc", ignore_errors=True)
     archive = subprocess.run(["git", "archive", "--format=tar", commit, "setup.py", "xdisc"],
                              cwd=ROOT, capture_output=True, check=True).stdout
@@ -209,7 +219,8 @@ def build_ref(ref: str, build_dir: Path | None) -> tuple[str, Path]:
     done = subprocess.run([sys.executable, "setup.py", "build_ext", "--inplace"], cwd=dest,
                           capture_output=True, text=True)
     if done.returncode != 0:
-        raise RuntimeError(f"building xdisc of {ref} failed:\n{done.stderr[-3000:]}")
+        last = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
+        raise ValueError(f"building xdisc of {ref} in {dest} failed: {last}")
     stamp.write_text(commit + "\n")
     return commit, dest
 
@@ -267,7 +278,11 @@ def main() -> None:
     args = parser.parse_args()
     episodes, maxsteps, repeats = (2, 250, 2) if args.quick else (20, 1000, 5)
     if args.against:
-        res = against(args.against, args.build_dir, episodes, maxsteps, repeats)
+        try:
+            res = against(args.against, args.build_dir, episodes, maxsteps, repeats)
+        except ValueError as exc:
+            print(f"swarm.py: {exc}", file=sys.stderr)
+            sys.exit(2)
         print(f"{'task':12s} {'this tree':>12s} {args.against:>12s} {'ratio':>6s}  "
               "(env steps/s, N(0,1) parameters, interleaved)")
         for task in ("aggregation", "foraging"):

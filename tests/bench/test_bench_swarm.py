@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib.util
-import subprocess
 
 import numpy as np
 import pytest
@@ -43,6 +42,22 @@ def test_build_dir_must_be_ours(tmp_path):
     (tmp_path / "something").write_text("not a build")
     with pytest.raises(ValueError, match="not empty"):
         b.build_ref("HEAD", tmp_path)
-    with pytest.raises(subprocess.CalledProcessError):
+    with pytest.raises(ValueError, match="not a commit"):
         b.build_ref("no-such-ref-anywhere", tmp_path / "new")
+    assert np.isfinite(b.params_of("aggregation", "normal")).all()
+
+
+def test_a_failed_build_leaves_a_folder_that_can_be_built_again(tmp_path, monkeypatch):
+    """A build that stopped half-way (here: no Cython) leaves the folder marked as ours, so the
+    next run rebuilds there instead of refusing a non-empty folder."""
+    b = bench()
+    real = b.importlib.util.find_spec
+    monkeypatch.setattr(b.importlib.util, "find_spec",
+                        lambda name, *a: None if name == "Cython" else real(name, *a))
+    with pytest.raises(ValueError, match="needs Cython"):
+        b.build_ref("HEAD", tmp_path)
+    (tmp_path / "xdisc").mkdir()                      # what an interrupted build leaves
+    with pytest.raises(ValueError, match="needs Cython"):
+        b.build_ref("HEAD", tmp_path)
+    assert not (tmp_path / ".xdisc-commit").exists()
     assert np.isfinite(b.params_of("aggregation", "normal")).all()
