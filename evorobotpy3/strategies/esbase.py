@@ -3,6 +3,7 @@ centre θ, the bookkeeping of ask/tell and the mirrored fold of rank values.
 
 Each strategy only writes its own distribution: how a direction becomes a step
 (``_candidates``), and its update from the folded weights (``_folded_weights``).
+``NaturalES`` adds what sNES and xNES share on top: η_θ, η_σ and their utility table.
 """
 
 from __future__ import annotations
@@ -12,12 +13,12 @@ from typing import Any
 
 import numpy as np
 
-from .esoptions import sample_count
-from .ranking import fold_pairs, rank_values
+from .esoptions import auto_nes_rate, sample_count
+from .ranking import TABLES, fold_pairs, rank_values
 from .sampling import mirror, pair_seed_ids, weight_decay
 from .strategy import Strategy
 
-__all__ = ["GaussianES"]
+__all__ = ["GaussianES", "NaturalES"]
 
 
 class GaussianES(Strategy):
@@ -87,3 +88,21 @@ class GaussianES(Strategy):
         """Weight decay after the update (Algorithms A1–A3, lines 15–16), when enabled."""
         if self.wdecay:
             self.theta = weight_decay(self.theta, eta)
+
+
+class NaturalES(GaussianES):
+    """sNES and xNES: the centre's rate η_θ, σ's rate η_σ (automatic: the NES default for d)
+    and the fitness-shaping utilities, from the options ``eta_theta``, ``eta_sigma`` and
+    ``utilities`` that both declare."""
+
+    def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
+        super().__init__(x0, opts)
+        o = self.opts
+        self.eta_theta = float(o["eta_theta"])
+        self.eta_sigma = auto_nes_rate(o["eta_sigma"], self.d)
+        table, offset = TABLES[o["utilities"]]
+        self.utility_table = table(self.k)
+        self.utility_offset = offset(self.k)
+
+    def _computed_options(self) -> dict[str, Any]:
+        return {**super()._computed_options(), "eta_sigma": self.eta_sigma}

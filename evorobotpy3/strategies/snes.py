@@ -30,22 +30,20 @@ from typing import Any
 
 import numpy as np
 
-from .esbase import GaussianES
+from .esbase import NaturalES
 from .esoptions import (
     ETA_THETA,
     VARIANT_OPTIONS,
-    auto_nes_rate,
     nes_rate,
     positive_rate,
     utilities_option,
 )
-from .ranking import TABLES
 from .sampling import gaussian_directions
 
 __all__ = ["SNES"]
 
 
-class SNES(GaussianES):
+class SNES(NaturalES):
     """Separable NES; state: centre ``theta``, per-coordinate ``sigma``, pending directions."""
 
     name = "sNES"
@@ -61,16 +59,8 @@ class SNES(GaussianES):
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
-        o = self.opts
-        self.eta_theta = float(o["eta_theta"])
-        self.eta_sigma = auto_nes_rate(o["eta_sigma"], self.d)
-        table, offset = TABLES[o["utilities"]]
-        self.utility_table = table(self.k)
-        self.utility_offset = offset(self.k)
-        self.sigma = np.full(self.d, float(o["sigma0"]))
+        self.sigma = np.full(self.d, float(self.opts["sigma0"]))
 
-    def _computed_options(self) -> dict[str, Any]:
-        return {**super()._computed_options(), "eta_sigma": self.eta_sigma}
     @classmethod
     def state_shapes(cls, d: int, opts: Mapping[str, Any] | None = None
                      ) -> dict[str, tuple[int, ...]]:

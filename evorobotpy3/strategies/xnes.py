@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from .denseops import gemm_update
-from .esbase import GaussianES
+from .esbase import NaturalES
 from .esoptions import (
     ETA_THETA,
     VARIANT_OPTIONS,
@@ -48,7 +48,6 @@ from .esoptions import (
     positive_rate,
     utilities_option,
 )
-from .ranking import TABLES
 from .sampling import gaussian_directions
 
 __all__ = ["XNES", "lowrank_expm_factors", "times_lowrank_expm"]
@@ -82,7 +81,7 @@ def times_lowrank_expm(m: np.ndarray, s: np.ndarray, b: np.ndarray, c: float, t:
     return gemm_update(out, mw * f, w, alpha=scale, beta=scale)
 
 
-class XNES(GaussianES):
+class XNES(NaturalES):
     """Exponential NES; state: ``theta``, ``sigma``, the shape matrix ``B``, pending samples."""
 
     name = "xNES"
@@ -100,20 +99,14 @@ class XNES(GaussianES):
 
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | None = None) -> None:
         super().__init__(x0, opts)
-        o = self.opts
-        self.eta_theta = float(o["eta_theta"])
-        self.eta_sigma = auto_nes_rate(o["eta_sigma"], self.d)
-        self.eta_B = auto_nes_rate(o["eta_B"], self.d)
-        table, offset = TABLES[o["utilities"]]
-        self.utility_table = table(self.k)
-        self.utility_offset = offset(self.k)
-        self.sigma = float(o["sigma0"])
+        self.eta_B = auto_nes_rate(self.opts["eta_B"], self.d)
+        self.sigma = float(self.opts["sigma0"])
         self.B = np.eye(self.d)
         self.steps = np.zeros((self.lam, self.d))
 
     def _computed_options(self) -> dict[str, Any]:
-        return {**super()._computed_options(), "eta_sigma": self.eta_sigma,
-                "eta_B": self.eta_B}
+        return {**super()._computed_options(), "eta_B": self.eta_B}
+
     @classmethod
     def state_shapes(cls, d: int, opts: Mapping[str, Any] | None = None
                      ) -> dict[str, tuple[int, ...]]:
