@@ -19,8 +19,8 @@ The symmetric fold is exactly the plain rule applied to the 2λ population with 
 ±s_j, since (−s)² = s².  Defaults (Table 6): σ_i = 1, η_θ = 1, η_σ = min(1/d, 0.25) (the
 textbook value would be (3 + ln d)/(5√d)), and the linear utilities over the best half
 whose rank increment is 1/(λ/2) (Table 6 "StepSize"); ``utilities = nes`` selects the
-textbook shaping with the −1/λ baseline.  Unlike the reference (facts §2.2) the centre
-step is scaled by σ, as in the paper and the textbook.
+textbook shaping with the −1/λ baseline.  Unlike the paper's own implementation, the
+centre step is scaled by σ, as in the paper's Algorithm A2 and the textbook.
 """
 
 from __future__ import annotations

@@ -99,7 +99,7 @@ def test_first_episode_offset_is_the_only_difference_of_the_default_mode(parity_
     np.testing.assert_allclose(obs, l_obs, rtol=0, atol=1e-6)
     np.testing.assert_array_equal(term, l_term)
     offset = l_rew[0] - rew[0]
-    assert 1e-4 < abs(offset) < 0.2  # facts: +0.028 / +0.033 on one draw
+    assert 1e-4 < abs(offset) < 0.2  # measured: +0.028 / +0.033 on one draw
     np.testing.assert_allclose(rew[1:], l_rew[1:], rtol=0, atol=1e-9)
 
 
