@@ -200,10 +200,11 @@ def build_ref(ref: str, build_dir: Path | None) -> tuple[str, Path]:
     dest = build_dir if build_dir is not None else Path(tempfile.mkdtemp(prefix="xdisc-"))
     stamp = dest / ".xdisc-commit"        # written once the build succeeded
     ours = dest / ".xdisc-build"          # written before anything else: the folder is ours
+    # (a folder holding only the stamp is a build from before the marker existed)
     if stamp.exists() and stamp.read_text().strip() == commit:
         return commit, dest
     dest.mkdir(parents=True, exist_ok=True)
-    if any(dest.iterdir()) and not ours.exists():
+    if any(dest.iterdir()) and not (ours.exists() or stamp.exists()):
         raise ValueError(f"--build-dir {dest} is not empty and holds no build of ours")
     ours.touch()
     if importlib.util.find_spec("Cython") is None:
@@ -219,8 +220,10 @@ def build_ref(ref: str, build_dir: Path | None) -> tuple[str, Path]:
     done = subprocess.run([sys.executable, "setup.py", "build_ext", "--inplace"], cwd=dest,
                           capture_output=True, text=True)
     if done.returncode != 0:
+        log = dest / "build.log"
+        log.write_text(done.stdout + done.stderr)
         last = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
-        raise ValueError(f"building xdisc of {ref} in {dest} failed: {last}")
+        raise ValueError(f"building xdisc of {ref} in {dest} failed: {last} (full output: {log})")
     stamp.write_text(commit + "\n")
     return commit, dest
 

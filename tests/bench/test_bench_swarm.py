@@ -47,17 +47,32 @@ def test_build_dir_must_be_ours(tmp_path):
     assert np.isfinite(b.params_of("aggregation", "normal")).all()
 
 
-def test_a_failed_build_leaves_a_folder_that_can_be_built_again(tmp_path, monkeypatch):
-    """A build that stopped half-way (here: no Cython) leaves the folder marked as ours, so the
-    next run rebuilds there instead of refusing a non-empty folder."""
+@pytest.fixture
+def no_cython(monkeypatch):
+    """The bench module, in an environment where Cython cannot be imported."""
     b = bench()
     real = b.importlib.util.find_spec
     monkeypatch.setattr(b.importlib.util, "find_spec",
                         lambda name, *a: None if name == "Cython" else real(name, *a))
+    return b
+
+
+def test_a_failed_build_leaves_a_folder_that_can_be_built_again(tmp_path, no_cython):
+    """A build that stopped half-way (here: no Cython) leaves the folder marked as ours, so the
+    next run rebuilds there instead of refusing a non-empty folder."""
+    b = no_cython
     with pytest.raises(ValueError, match="needs Cython"):
         b.build_ref("HEAD", tmp_path)
     (tmp_path / "xdisc").mkdir()                      # what an interrupted build leaves
     with pytest.raises(ValueError, match="needs Cython"):
         b.build_ref("HEAD", tmp_path)
     assert not (tmp_path / ".xdisc-commit").exists()
-    assert np.isfinite(b.params_of("aggregation", "normal")).all()
+
+
+def test_a_build_folder_with_only_the_commit_stamp_is_ours(tmp_path, no_cython):
+    """Build folders made before the marker existed hold the stamp alone: still accepted."""
+    b = no_cython
+    (tmp_path / ".xdisc-commit").write_text("0" * 40 + "\n")
+    (tmp_path / "xdisc").mkdir()
+    with pytest.raises(ValueError, match="needs Cython"):     # past the folder's guard
+        b.build_ref("HEAD", tmp_path)
