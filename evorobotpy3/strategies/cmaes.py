@@ -44,7 +44,9 @@ having the same Mahalanobis norm.  A pair with both members in the worse half (a
 direction of high curvature) so takes variance away, a pair with both in the better half
 adds it, and a pair split across the halves (the linear part of f) mostly cancels: the
 fold computes exactly the update of the 2λ candidates ranked as one population.  With
-``active = 1`` the rank-μ rate also carries pycma's ¼ (:data:`ACTIVE_RANK_MU_OFFSET`).
+``active = 1`` the rates follow pycma's defaults where they differ from the tutorial's
+Table 1: c_μ carries pycma's ¼ (:data:`ACTIVE_RANK_MU_OFFSET`) and c_σ has d + μ_eff + 3 in
+its denominator, not + 5 (:data:`ACTIVE_CS_DENOMINATOR_OFFSET`; see :func:`cma_constants`).
 
 Deliberate differences from the reference implementation (the ``cmaes.py`` of the paper's
 own code, github PaoloP84/evorobotpy3), where it departs from the tutorial: the rank-μ
@@ -69,7 +71,8 @@ from .ranking import cma_log_table, cma_negative_table, fold_pairs, rank_values
 from .sampling import gaussian_directions
 from .strategy import IDENTITY, THETA, StateError, StateField
 
-__all__ = ["ACTIVE_RANK_MU_OFFSET", "CMAES", "active_alpha", "cma_constants"]
+__all__ = ["ACTIVE_CS_DENOMINATOR_OFFSET", "ACTIVE_RANK_MU_OFFSET", "CMAES", "active_alpha",
+           "cma_constants"]
 
 
 def _auto_or_unit(value: float) -> str | None:
@@ -92,6 +95,9 @@ def _tutorial(name: str, doc: str, check: Any = _auto_or_unit,
 
 #: Added to μ_eff − 2 + 1/μ_eff in c_μ by active CMA-ES, as pycma's default does.
 ACTIVE_RANK_MU_OFFSET = 0.25
+#: d + μ_eff + this is the denominator of c_σ in active CMA-ES: pycma's default (and Hansen's
+#: 2006 review's); the tutorial's Table 1 has 5.
+ACTIVE_CS_DENOMINATOR_OFFSET = 3.0
 
 
 def cma_constants(d: int, mueff: float, opts: Mapping[str, Any]) -> dict[str, float]:
@@ -100,19 +106,25 @@ def cma_constants(d: int, mueff: float, opts: Mapping[str, Any]) -> dict[str, fl
     ``opts`` values of -1 select the formula:
     c_σ = (μ_eff + 2)/(d + μ_eff + 5); d_σ = 1 + 2 max(0, √((μ_eff − 1)/(d + 1)) − 1) + c_σ;
     c_c = (4 + μ_eff/d)/(d + 4 + 2 μ_eff/d); c1 = 2/((d + 1.3)² + μ_eff);
-    c_μ = min(1 − c1, 2 (μ_eff − 2 + 1/μ_eff)/((d + 2)² + μ_eff)), where ``active = 1``
-    adds :data:`ACTIVE_RANK_MU_OFFSET` to μ_eff − 2 + 1/μ_eff (pycma's default rate).
+    c_μ = min(1 − c1, 2 (μ_eff − 2 + 1/μ_eff)/((d + 2)² + μ_eff)).
+
+    ``active = 1`` takes pycma's defaults where they differ from the tutorial's Table 1:
+    c_σ = (μ_eff + 2)/(d + μ_eff + :data:`ACTIVE_CS_DENOMINATOR_OFFSET`) (3 instead of 5,
+    as in Hansen's "The CMA evolution strategy: a comparing review", 2006; d_σ then uses
+    this c_σ) and :data:`ACTIVE_RANK_MU_OFFSET` added to μ_eff − 2 + 1/μ_eff in c_μ.
     """
     def pick(name: str, formula: float) -> float:
         value = float(opts.get(name, -1.0))
         return formula if value == -1 else value
 
-    cs = pick("cs", (mueff + 2.0) / (d + mueff + 5.0))
+    active = bool(opts.get("active"))
+    cs_offset = ACTIVE_CS_DENOMINATOR_OFFSET if active else 5.0
+    cs = pick("cs", (mueff + 2.0) / (d + mueff + cs_offset))
     damps = pick("damps", 1.0 + 2.0 * max(0.0, np.sqrt((mueff - 1.0) / (d + 1.0)) - 1.0) + cs)
     cc = pick("cc", (4.0 + mueff / d) / (d + 4.0 + 2.0 * mueff / d))
     c1 = pick("c1", 2.0 / ((d + 1.3) ** 2 + mueff))
     rank_mu = mueff - 2.0 + 1.0 / mueff
-    if opts.get("active"):
+    if active:
         rank_mu += ACTIVE_RANK_MU_OFFSET
     cmu = pick("cmu", min(1.0 - c1, 2.0 * rank_mu / ((d + 2.0) ** 2 + mueff)))
     return {"cs": cs, "damps": damps, "cc": cc, "c1": c1, "cmu": cmu}
@@ -153,7 +165,8 @@ class CMAES(GaussianES):
         positive_rate("sigma0", 0.5, "initial step size σ0 (Table 6 StepSize)"),
         positive_rate("eta_theta", 1.0, "learning rate c_m of the centre θ (Table 6 η_θ)"),
         Option("mu", int, 0, "parents μ; 0 = half of the evaluated population", low=0),
-        _tutorial("cs", "cumulation rate c_σ of the step-size path (Table 6 η_σ)"),
+        _tutorial("cs", "cumulation rate c_σ of the step-size path (Table 6 η_σ; with "
+                  "active = 1 the formula is pycma's, +3 in the denominator)"),
         _tutorial("damps", "damping d_σ of the step-size update", check=_auto_or_positive,
                   allowed="-1 (auto) or a number > 0"),
         _tutorial("cc", "cumulation rate c_c of the covariance path"),

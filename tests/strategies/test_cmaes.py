@@ -157,10 +157,15 @@ def test_active_weights_and_rates_follow_the_tutorial(d, symmetric):
     es = CMAES(np.zeros(d), {"active": 1, "symmetric": symmetric})
     paper = CMAES(np.zeros(d), {"symmetric": symmetric})
     k = es.k
-    # the same positive weights, μ_eff and c1; c_μ with pycma's +¼
-    assert es.mueff == paper.mueff and es.c1 == paper.c1
+    # the same positive weights, μ_eff, c_c and c1; c_μ with pycma's +¼; c_σ with pycma's
+    # d + μ_eff + 3 (the tutorial: + 5) and d_σ built on that c_σ
+    assert es.mueff == paper.mueff and es.c1 == paper.c1 and es.cc == paper.cc
     assert es.cmu == pytest.approx(min(1 - es.c1, 2 * (0.25 + es.mueff - 2 + 1 / es.mueff)
                                        / ((d + 2) ** 2 + es.mueff)), rel=1e-12)
+    assert es.cs == pytest.approx((es.mueff + 2) / (d + es.mueff + 3), rel=1e-12)
+    assert paper.cs == pytest.approx((es.mueff + 2) / (d + es.mueff + 5), rel=1e-12)
+    assert es.damps == pytest.approx(
+        1 + 2 * max(0.0, ((es.mueff - 1) / (d + 1)) ** 0.5 - 1) + es.cs, rel=1e-12)
     w = active_weights(k, d, es.c1, es.cmu)
     assert w[: es.mu].sum() == pytest.approx(1.0) and np.all(w[es.mu:] <= 0)
     assert es.alpha_neg == pytest.approx(-w.sum() + 1.0, rel=1e-12)
@@ -169,6 +174,57 @@ def test_active_weights_and_rates_follow_the_tutorial(d, symmetric):
     neg = es.alpha_neg * es.negative_table / es.negative_table.sum()
     np.testing.assert_allclose(pos - neg, w, atol=1e-15)
     assert paper.alpha_neg == 0.0 and not paper.active
+
+
+#: pycma 4.6.0's defaults (CMA_active on), read from cma.CMAEvolutionStrategy(d * [1], 0.5,
+#: {"popsize": λ}) — .adapt_sigma.cs, .adapt_sigma.damps, .sp.cc, .sp.c1, .sp.cmu,
+#: .sp.weights.mueff, −Σ of its negative .sp.weights, and its weights by rank.
+PYCMA_DEFAULTS = {
+    (20, 12): {"cs": 0.21434997799189287, "damps": 1.214349977991893,
+               "cc": 0.17176721127681213, "c1": 0.004372354435160246,
+               "cmu": 0.009216561776274352, "mueff": 3.729458934303067,
+               "alpha_neg": 1.4744019018475782,
+               "weights": [0.4024029428187127, 0.25338908403288657, 0.16622156455542053,
+                           0.10437522524706053, 0.0564034775763251, 0.017207705769594468,
+                           -0.050187136362590284, -0.1406167894157392, -0.22038139637901172,
+                           -0.2917332686928812, -0.3562788884362007, -0.415204422561155]},
+    (100, 17): {"cs": 0.06564698489582318, "damps": 1.0656469848958232,
+                "cc": 0.03891342005784185, "c1": 0.000194802926953566,
+                "cmu": 0.0006806381419706107, "mueff": 5.096188878610173,
+                "alpha_neg": 1.2862063039687501, "weights": None},
+    (7, 10): {"cs": 0.3924342548138006, "damps": 1.3924342548138007,
+              "cc": 0.3740019129979414, "c1": 0.027755689152173905,
+              "cmu": 0.04118049875085447, "mueff": 3.1672992814107017,
+              "alpha_neg": 1.6740008012068575,
+              "weights": [0.45627264690340597, 0.2707530970017852, 0.16223111715866978,
+                          0.08523354710016448, 0.025509591835974777, -0.08122836793475965,
+                          -0.2251337809004022, -0.34979031969116625, -0.4597451794781793,
+                          -0.5581031532023502]},
+}
+
+
+@pytest.mark.parametrize(("d", "lam"), list(PYCMA_DEFAULTS))
+def test_active_constants_are_pycma_defaults(d, lam):
+    """With the default λ (and any λ while √((μ_eff − 1)/(d + 1)) stays small) every
+    constant and weight of active = 1 is pycma's default, to rounding."""
+    expected = PYCMA_DEFAULTS[(d, lam)]
+    es = CMAES(np.zeros(d), {"active": 1, "samplesize": lam})
+    for name in ("cs", "damps", "cc", "c1", "cmu", "mueff", "alpha_neg"):
+        assert getattr(es, name) == pytest.approx(expected[name], rel=1e-13), name
+    if expected["weights"] is not None:
+        by_rank = (es.weight_table / es.weight_table.sum()
+                   - es.alpha_neg * es.negative_table / es.negative_table.sum())
+        np.testing.assert_allclose(by_rank, expected["weights"], rtol=1e-13, atol=1e-16)
+
+
+def test_active_damping_differs_from_pycma_only_at_large_mueff_over_d():
+    """pycma 4.6.0 multiplies √((μ_eff − 1)/(d + 1)) in d_σ by max(1, 3 (1 − 2^(−d/9))), an
+    empirical factor of its own; we keep the tutorial's d_σ.  At d = 30 with 28 candidates
+    (the mirrored default population) pycma's d_σ is 1.8334730897246527, the tutorial's
+    1 + 2 max(0, √(7.106/31) − 1) + c_σ = 1 + c_σ; c_σ itself is pycma's."""
+    es = CMAES(np.zeros(30), {"active": 1, "samplesize": 28})
+    assert es.cs == pytest.approx(0.24584963798536472, rel=1e-13)
+    assert es.damps == pytest.approx(1 + 0.24584963798536472, rel=1e-13)
 
 
 @pytest.mark.parametrize("symmetric", [0, 1])
