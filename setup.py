@@ -67,5 +67,5 @@ setup(
     # the commands on PATH, named after the project (python bin/NAME.py does the same)
     entry_points={"console_scripts": [
         f"evorobotpy3-{name} = evorobotpy3_commands.{name}:console"
-        for name in ("es", "compare", "plotstat", "plotave")]},
+        for name in ("es", "compare", "plotstat", "plotave", "transfer")]},
 )

@@ -88,7 +88,7 @@ def test_the_installed_commands_are_named_after_the_project_and_run():
     assert keywords["package_dir"] == {"evorobotpy3_commands": "bin"}
     source = (ROOT / "setup.py").read_text(encoding="utf-8")
     assert 'f"evorobotpy3-{name} = evorobotpy3_commands.{name}:console"' in source
-    for name in ("es", "compare", "plotstat", "plotave"):
+    for name in ("es", "compare", "plotstat", "plotave", "transfer"):
         assert "\ndef console() -> int:" in (ROOT / "bin" / f"{name}.py").read_text()
     installed = Path(sys.executable).parent / "evorobotpy3-es"
     if installed.exists():  # the environment was installed with this setup.py

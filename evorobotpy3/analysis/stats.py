@@ -28,6 +28,7 @@ __all__ = [
     "kruskal_wallis",
     "dunn",
     "spearman",
+    "wilcoxon_paired",
     "compare_groups",
 ]
 
@@ -70,6 +71,21 @@ def mann_whitney(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
         return float(x.size * y.size / 2.0), 1.0
     result = scipy_stats.mannwhitneyu(x, y, alternative="two-sided")
     return float(result.statistic), float(result.pvalue)
+
+
+def wilcoxon_paired(a: Sequence[float], b: Sequence[float]) -> float:
+    """Two-sided Wilcoxon signed-rank test of paired samples (``a[i]`` with ``b[i]``): p.
+
+    Pairs with a non-finite member are dropped; zero differences are dropped as Wilcoxon
+    proposed (scipy's default); no pairs left, or no non-zero difference, give p = 1."""
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if x.shape != y.shape:
+        raise ValueError("the Wilcoxon signed-rank test needs pairs: samples of one length")
+    keep = np.isfinite(x) & np.isfinite(y)
+    diff = y[keep] - x[keep]
+    if not np.any(diff != 0):
+        return 1.0
+    return float(scipy_stats.wilcoxon(diff, alternative="two-sided").pvalue)
 
 
 def kruskal_wallis(samples: Sequence[Sequence[float]]) -> tuple[float, float]:
