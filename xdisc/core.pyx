@@ -183,7 +183,8 @@ cdef class Simulator:
         b.update(packed_ir_tables())
         b["energy"] = np.ones(n)
         b["act"] = np.zeros(n * NOUTPUTS)
-        for name in ("key_m", "c_m", "s_m", "key_p", "c_p", "s_p", "key_0", "c_0", "s_0"):
+        for name in ("key_m", "c_m", "s_m", "key_p", "c_p", "s_p", "key_0", "c_0", "s_0",
+                     "key_nm", "c_nm", "s_nm", "key_np", "c_np", "s_np"):
             b["ht_" + name] = np.full(n, np.nan)
         cap = 16 * n + 16
         b["rc_pd2"] = np.zeros(n * n)
@@ -198,6 +199,9 @@ cdef class Simulator:
         b["rc_pa"] = np.zeros(n * n * 4)
         b["rc_tg"] = np.zeros(n, np.intc)
         b["rc_keep"] = np.zeros(n, np.uint8)
+        b["rc_ord"] = np.zeros(n * n, np.intc)
+        b["rc_nord"] = np.zeros(n, np.intc)
+        b["rc_inl"] = np.zeros(n, np.uint8)
         for name in ("td", "tth", "tw", "mth", "mw"):
             b["rc_" + name] = np.zeros(n)
         b["rc_pd2_prev"] = np.zeros(n * n)
@@ -298,6 +302,12 @@ cdef class Simulator:
         w.ht.key_0 = dptr(b["ht_key_0"])
         w.ht.c_0 = dptr(b["ht_c_0"])
         w.ht.s_0 = dptr(b["ht_s_0"])
+        w.ht.key_nm = dptr(b["ht_key_nm"])
+        w.ht.c_nm = dptr(b["ht_c_nm"])
+        w.ht.s_nm = dptr(b["ht_s_nm"])
+        w.ht.key_np = dptr(b["ht_key_np"])
+        w.ht.c_np = dptr(b["ht_c_np"])
+        w.ht.s_np = dptr(b["ht_s_np"])
         w.rc.n = n
         w.rc.x = w.x
         w.rc.y = w.y
@@ -320,6 +330,9 @@ cdef class Simulator:
         w.rc.pa = dptr(b["rc_pa"])
         w.rc.tg = <int*>cnp.PyArray_DATA(b["rc_tg"])
         w.rc.td = dptr(b["rc_td"])
+        w.rc.ord = <int*>cnp.PyArray_DATA(b["rc_ord"])
+        w.rc.nord = <int*>cnp.PyArray_DATA(b["rc_nord"])
+        w.rc.inl = <unsigned char*>cnp.PyArray_DATA(b["rc_inl"])
         w.rc.tth = dptr(b["rc_tth"])
         w.rc.tw = dptr(b["rc_tw"])
         w.rc.keep = <unsigned char*>cnp.PyArray_DATA(b["rc_keep"])
@@ -568,8 +581,9 @@ cdef class Simulator:
     @property
     def sensing_reuse(self):
         """Reference mode: whether a robot's IR and camera inputs are kept from the previous
-        sensing when nothing within their reach changed (the same values; off: always
-        computed, for the tests that compare both)."""
+        sensing when nothing within their reach changed, and (more than 16 robots) its camera
+        targets sorted starting from their previous order (the same values; off: always
+        computed afresh, for the tests that compare both)."""
         return bool(self.w.rc.reuse)
 
     @sensing_reuse.setter

@@ -25,7 +25,11 @@ end of one lies strictly inside the other, so a target can change the output onl
 arc meets the field of view (and one of its LEDs is on), or meets the arc of a later target
 that can: the others are skipped, which changes no bit of the output.  The exact angles of a
 pair are kept while neither robot moved (and the target's heading is unchanged); the
-C library's values for a heading are kept while the heading is unchanged.  Header-only.
+C library's values for a heading are kept while the heading is unchanged (and those for a
+move's new heading, which a move undone by a collision tries again the next step).  Large
+swarms: each observer's targets are sorted starting from their previous order, and the store
+and the kept arcs are scanned 4 at a time (AVX2) for the ones an end or arc meets.
+Header-only.
 """
 
 from xdisc.fastmath cimport fast_atan2  # noqa: F401  (xd_fast_atan2, xd_fast_asin and lanes)
@@ -37,6 +41,8 @@ cdef extern from *:
     #define XD_RC_HALF_PI (M_PI / 2.0)
     #define XD_RC_MIN_SPAN 0.00174        /* shorter spans are dropped */
     #define XD_RC_MARGIN 1e-9             /* rad: the bounds' margin over our kernels' error */
+    #define XD_RC_FEW 16                  /* up to this many robots: targets sorted afresh */
+    #define XD_RC_SCAN 8                  /* from this many stored spans: scanned 4 at a time */
 
     /* The C library's cos/sin of h - pi/2, h + pi/2 and h per robot, kept for the heading
        they were computed for (NaN: none); shared by the moves and the camera. */
@@ -44,6 +50,8 @@ cdef extern from *:
         double *key_m, *c_m, *s_m;
         double *key_p, *c_p, *s_p;
         double *key_0, *c_0, *s_0;
+        double *key_nm, *c_nm, *s_nm;  /* the move's new heading hn: cos/sin of hn -+ pi/2 */
+        double *key_np, *c_np, *s_np;  /* (kept for a move undone: the next try is the same) */
     } XdHeadingTrig;
 
     static inline void xd_ht_minus(XdHeadingTrig *t, int i, double h, double *c, double *s) {
@@ -75,6 +83,29 @@ cdef extern from *:
         *c = t->c_0[i];
         *s = t->s_0[i];
     }
+    /* cos/sin of hn - pi/2 (hn + pi/2) for the new heading hn of robot i's turning move */
+    static inline void xd_ht_next_minus(XdHeadingTrig *t, int i, double hn, double *c,
+                                        double *s) {
+        if (t->key_nm[i] != hn) {
+            const double a = hn - XD_RC_HALF_PI;
+            t->c_nm[i] = cos(a);
+            t->s_nm[i] = sin(a);
+            t->key_nm[i] = hn;
+        }
+        *c = t->c_nm[i];
+        *s = t->s_nm[i];
+    }
+    static inline void xd_ht_next_plus(XdHeadingTrig *t, int i, double hn, double *c,
+                                       double *s) {
+        if (t->key_np[i] != hn) {
+            const double a = hn + XD_RC_HALF_PI;
+            t->c_np[i] = cos(a);
+            t->s_np[i] = sin(a);
+            t->key_np[i] = hn;
+        }
+        *c = t->c_np[i];
+        *s = t->s_np[i];
+    }
     /* a value of the minus (plus) slot computed elsewhere, for heading h */
     static inline void xd_ht_keep_minus(XdHeadingTrig *t, int i, double h, double c, double s) {
         t->key_m[i] = h; t->c_m[i] = c; t->s_m[i] = s;
@@ -98,7 +129,9 @@ cdef extern from *:
         double *pk;                  /* (n * n, 5) per ordered pair: xo yo xt yt ht (NaN: none) */
         double *pa;                  /* (n * n, 4): a1 a2 a3 K for that key */
         int *tg;                     /* (n) one observer's targets, nearest first */
-        double *td;                  /* (n) their squared distances */
+        double *td;                  /* (n) their squared distances (few robots) */
+        int *ord, *nord;             /* (n * n), (n): each observer's targets at its last sensing */
+        unsigned char *inl;          /* (n) scratch, zero between calls */
         double *tth, *tw;            /* (n) bound: centre and half-width of the target's arc */
         unsigned char *keep;         /* (n) the target can change the output */
         double *mth, *mw;            /* (n) the arcs of the targets kept so far */
@@ -159,12 +192,49 @@ cdef extern from *:
         return d;
     }
     static inline int xd_rc_in(double a, double L, double U) {
-        return (L < a && a < U) || (L + XD_RC_TWO_PI < a && a < U + XD_RC_TWO_PI)
-               || (L - XD_RC_TWO_PI < a && a < U - XD_RC_TWO_PI);
+        /* (without branches: the comparisons are cheap, their outcomes unpredictable) */
+        return ((L < a) & (a < U)) | ((L + XD_RC_TWO_PI < a) & (a < U + XD_RC_TWO_PI))
+               | ((L - XD_RC_TWO_PI < a) & (a < U - XD_RC_TWO_PI));
     }
+    #if XD_VTRIG
+    /* xd_rc_in of a and of b for 4 stored spans (the scalar operations: the same values) */
+    __attribute__((target("avx2")))
+    static inline int xd_rc_in2_4(const double *L_, const double *U_, double a, double b) {
+        const __m256d L = _mm256_loadu_pd(L_), U = _mm256_loadu_pd(U_);
+        const __m256d tp = _mm256_set1_pd(XD_RC_TWO_PI);
+        const __m256d Lp = _mm256_add_pd(L, tp), Up = _mm256_add_pd(U, tp);
+        const __m256d Lm = _mm256_sub_pd(L, tp), Um = _mm256_sub_pd(U, tp);
+        const __m256d va = _mm256_set1_pd(a), vb = _mm256_set1_pd(b);
+    #define XD_RC_IN4(v) _mm256_or_pd(_mm256_or_pd( \
+            _mm256_and_pd(_mm256_cmp_pd(L, v, _CMP_LT_OQ), _mm256_cmp_pd(v, U, _CMP_LT_OQ)), \
+            _mm256_and_pd(_mm256_cmp_pd(Lp, v, _CMP_LT_OQ), _mm256_cmp_pd(v, Up, _CMP_LT_OQ))), \
+            _mm256_and_pd(_mm256_cmp_pd(Lm, v, _CMP_LT_OQ), _mm256_cmp_pd(v, Um, _CMP_LT_OQ)))
+        const __m256d hit = _mm256_or_pd(XD_RC_IN4(va), XD_RC_IN4(vb));
+    #undef XD_RC_IN4
+        return _mm256_movemask_pd(hit);
+    }
+    /* The first stored span from k on (in steps of 4) that holds l or u: len when none of
+       the whole groups of 4 does (the rest is left to the scalar loop). */
+    __attribute__((target("avx2")))
+    static int xd_rc_scan4(const XdRefCam *c, int k, int len, double l, double u) {
+        for (; k + 4 <= len; k += 4) {
+            const int m = xd_rc_in2_4(c->sl + k, c->su + k, l, u);
+            if (m) return k + __builtin_ctz((unsigned)m);
+        }
+        return k;
+    }
+    #endif
     static inline void xd_rc_insert(XdRefCam *c, int *len, int code, double l, double u) {
         if ((u - l) < XD_RC_MIN_SPAN) return;
         for (int k = 0; k < *len; k++) {
+    #if XD_VTRIG
+            /* many stored spans: skip, 4 at a time, those holding neither end (they change
+               nothing) */
+            if (c->vec && *len - k >= XD_RC_SCAN) {
+                k = xd_rc_scan4(c, k, *len, l, u);
+                if (k >= *len) break;
+            }
+    #endif
             const double L = c->sl[k], U = c->su[k];
             const int il = xd_rc_in(l, L, U), iu = xd_rc_in(u, L, U);
             if (il && iu) return;
@@ -224,6 +294,26 @@ cdef extern from *:
         return d > M_PI ? XD_RC_TWO_PI - d : d;
     }
     #if XD_VTRIG
+    /* Whether the arc th +- w meets one of the arcs mth[j] +- mw[j] of the first whole groups
+       of 4 (the scalar test's operations: the same decisions); *done: the arcs tested. */
+    __attribute__((target("avx2")))
+    static int xd_rc_meets4(const double *mth, const double *mw, int nm, double th, double w,
+                            int *done) {
+        const __m256d absm = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fffffffffffffffLL));
+        const __m256d vth = _mm256_set1_pd(th), vw = _mm256_set1_pd(w);
+        const __m256d pi = _mm256_set1_pd(M_PI), tp = _mm256_set1_pd(XD_RC_TWO_PI);
+        const __m256d mg = _mm256_set1_pd(XD_RC_MARGIN);
+        int j = 0;
+        for (; j + 4 <= nm; j += 4) {
+            const __m256d d = _mm256_and_pd(_mm256_sub_pd(vth, _mm256_loadu_pd(mth + j)), absm);
+            const __m256d cd = _mm256_blendv_pd(d, _mm256_sub_pd(tp, d),
+                                                _mm256_cmp_pd(d, pi, _CMP_GT_OQ));
+            const __m256d lim = _mm256_add_pd(_mm256_add_pd(vw, _mm256_loadu_pd(mw + j)), mg);
+            if (_mm256_movemask_pd(_mm256_cmp_pd(cd, lim, _CMP_LE_OQ))) { *done = j + 4; return 1; }
+        }
+        *done = j;
+        return 0;
+    }
     /* 4 pairs: direction atan2(dy, dx) into dx, asin(s) (4.0 when s >= 0.99) into s */
     __attribute__((target("avx2")))
     static void xd_refcam_bounds4(const double *dy, double *dx, double *s) {
@@ -286,16 +376,47 @@ cdef extern from *:
         const int n = c->n;
         const double ho = c->h[o], S = c->S;
         const double *D2 = c->pd2 + o * n;
+        /* the targets within range, nearest first; ties: the higher index first (the order
+           the reference's insertion in index order gives).  Few robots (or nothing kept from
+           the previous sensing, c->reuse = 0): that insertion.  More: sorted from this
+           observer's order at its previous sensing (robots move little in a step: nearly
+           sorted already, about one comparison per target), the robots that came into range
+           appended; a sort gives the same order from any start. */
         int nt = 0;
-        for (int q = 0; q < n; q++) {          /* nearest first; ties: the higher index */
-            const double D = D2[q];
-            if (!(D < c->range2)) continue;
-            int m = 0;
-            while (m < nt && c->td[m] < D) m++;
-            for (int j = nt; j > m; j--) { c->tg[j] = c->tg[j - 1]; c->td[j] = c->td[j - 1]; }
-            c->tg[m] = q;
-            c->td[m] = D;
-            nt++;
+        if (n <= XD_RC_FEW || !c->reuse) {
+            for (int q = 0; q < n; q++) {
+                const double D = D2[q];
+                if (!(D < c->range2)) continue;
+                int m = 0;
+                while (m < nt && c->td[m] < D) m++;
+                for (int j = nt; j > m; j--) { c->tg[j] = c->tg[j - 1]; c->td[j] = c->td[j - 1]; }
+                c->tg[m] = q;
+                c->td[m] = D;
+                nt++;
+            }
+        } else {
+            int *prev = c->ord + o * n;
+            for (int k = 0; k < c->nord[o]; k++) {
+                const int q = prev[k];
+                if (D2[q] < c->range2) { c->tg[nt++] = q; c->inl[q] = 1; }
+            }
+            for (int q = 0; q < n; q++) {
+                if (D2[q] < c->range2 && !c->inl[q]) c->tg[nt++] = q;
+            }
+            for (int k = 0; k < nt; k++) c->inl[c->tg[k]] = 0;
+            for (int k = 1; k < nt; k++) {
+                const int q = c->tg[k];
+                const double D = D2[q];
+                int m = k;
+                while (m > 0 && (D < D2[c->tg[m - 1]]
+                                 || (D == D2[c->tg[m - 1]] && q > c->tg[m - 1]))) {
+                    c->tg[m] = c->tg[m - 1];
+                    m--;
+                }
+                c->tg[m] = q;
+            }
+            for (int k = 0; k < nt; k++) prev[k] = c->tg[k];
+            c->nord[o] = nt;
         }
         out[0] = out[1] = out[2] = out[3] = 0.0;
         if (nt == 0) return;
@@ -317,7 +438,12 @@ cdef extern from *:
             const int t = c->tg[m];
             int hit = (c->red[t] || c->blue[t])
                       && xd_rc_cdist(c->tth[m], ho) <= c->tw[m] + S + XD_RC_MARGIN;
-            for (int j = 0; !hit && j < nm; j++)
+            int j = 0;
+    #if XD_VTRIG
+            if (!hit && c->vec && nm >= XD_RC_SCAN)
+                hit = xd_rc_meets4(c->mth, c->mw, nm, c->tth[m], c->tw[m], &j);
+    #endif
+            for (; !hit && j < nm; j++)
                 hit = xd_rc_cdist(c->tth[m], c->mth[j]) <= c->tw[m] + c->mw[j] + XD_RC_MARGIN;
             c->keep[m] = (unsigned char)hit;
             if (hit) { c->mth[nm] = c->tth[m]; c->mw[nm] = c->tw[m]; nm++; }
@@ -390,6 +516,12 @@ cdef extern from *:
         double* key_0
         double* c_0
         double* s_0
+        double* key_nm
+        double* c_nm
+        double* s_nm
+        double* key_np
+        double* c_np
+        double* s_np
     ctypedef struct XdRefCam:
         int n
         const double* x
@@ -413,6 +545,9 @@ cdef extern from *:
         double* pa
         int* tg
         double* td
+        int* ord
+        int* nord
+        unsigned char* inl
         double* tth
         double* tw
         unsigned char* keep
@@ -439,6 +574,10 @@ cdef extern from *:
                                double* s) noexcept nogil
     void ht_zero "xd_ht_zero" (XdHeadingTrig* t, int i, double h, double* c,
                                double* s) noexcept nogil
+    void ht_next_minus "xd_ht_next_minus" (XdHeadingTrig* t, int i, double hn, double* c,
+                                           double* s) noexcept nogil
+    void ht_next_plus "xd_ht_next_plus" (XdHeadingTrig* t, int i, double hn, double* c,
+                                         double* s) noexcept nogil
     void ht_keep_minus "xd_ht_keep_minus" (XdHeadingTrig* t, int i, double h, double c,
                                            double s) noexcept nogil
     void ht_keep_plus "xd_ht_keep_plus" (XdHeadingTrig* t, int i, double h, double c,

@@ -13,7 +13,7 @@ included, in its order of floating-point operations and with the C library's tri
 placement rule below switches between them.  ``xdisc/README.md`` lists the differences.
 """
 
-from libc.math cimport M_PI, atan2, cos, fabs, floor, sin, sqrt
+from libc.math cimport M_PI, atan2, fabs, floor, sqrt
 from libc.stdint cimport uint64_t
 
 from xdisc.camera cimport cam_in_view, cam_robot, cam_trig
@@ -23,7 +23,8 @@ from xdisc.infrared cimport (
     ir_bin_of, ir_entry, ir_robot_row, ir_wall_row,
 )
 from xdisc.refcamera cimport (
-    XdHeadingTrig, XdRefCam, ht_keep_minus, ht_keep_plus, ht_minus, ht_plus, ht_zero,
+    XdHeadingTrig, XdRefCam, ht_keep_minus, ht_keep_plus, ht_minus, ht_next_minus, ht_next_plus,
+    ht_plus, ht_zero,
     refcam_changes, refcam_invalidate, refcam_observe, refcam_pairs, refcam_unchanged,
 )
 from xdisc.rng cimport rng_range, rng_seed, rng_uniform, taus_seed, taus_uniform
@@ -157,7 +158,44 @@ cdef extern from *:
         }
         return nc;
     }
+    #endif
+    #if defined(__GNUC__) && defined(__x86_64__)
+    /* The reference's robot-robot test of robot i at (xi, yi) (world.pxd ref_collides), 4
+       robots at a time (AVX2): the squared distances with the scalar loop's operations
+       (sub, mul, mul, add: the same values), the lanes below (2R)^2 then decided one by one
+       by the scalar rule. */
+    __attribute__((target("avx2")))
+    static int xd_ref_touch4(const double *x, const double *y, int n, int i, double xi,
+                             double yi, double touch, double lo, double diam) {
+        const __m256d vx = _mm256_set1_pd(xi), vy = _mm256_set1_pd(yi);
+        const __m256d vt = _mm256_set1_pd(touch);
+        int j = 0;
+        for (; j + 4 <= n; j += 4) {
+            const __m256d dx = _mm256_sub_pd(vx, _mm256_loadu_pd(x + j));
+            const __m256d dy = _mm256_sub_pd(vy, _mm256_loadu_pd(y + j));
+            const __m256d d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+            int m = _mm256_movemask_pd(_mm256_cmp_pd(d2, vt, _CMP_LT_OQ));
+            if (i >= j && i < j + 4) m &= ~(1 << (i - j));
+            if (m) {
+                double v[4];
+                _mm256_storeu_pd(v, d2);
+                for (int k = 0; k < 4; k++)
+                    if (((m >> k) & 1) && (v[k] < lo || sqrt(v[k]) - diam < 0.0)) return 1;
+            }
+        }
+        for (; j < n; j++) {
+            if (j == i) continue;
+            const double dx = xi - x[j], dy = yi - y[j];
+            const double d2 = dx * dx + dy * dy;
+            if (d2 < touch && (d2 < lo || sqrt(d2) - diam < 0.0)) return 1;
+        }
+        return 0;
+    }
     #else
+    static int xd_ref_touch4(const double *x, const double *y, int n, int i, double xi,
+                             double yi, double touch, double lo, double diam) { return 0; }
+    #endif
+    #if !(defined(__GNUC__) && defined(__x86_64__))
     #define XD_VOVERLAP 0
     static int xd_cam_gather8(int c, const int *idx, const double *d2_, const double *dx_,
                               const double *dy_, const double *ang_, double th, double ch,
@@ -171,6 +209,9 @@ cdef extern from *:
     const int VOVERLAP "XD_VOVERLAP"
     bint any_overlap8 "xd_any_overlap8" (const double* x, const double* y, int n, int i,
                                          double xi, double yi, double lim) noexcept nogil
+    bint ref_touch4 "xd_ref_touch4" (const double* x, const double* y, int n, int i,
+                                     double xi, double yi, double touch, double lo,
+                                     double diam) noexcept nogil
     int cam_gather8 "xd_cam_gather8" (int c, const int* idx, const double* d2,
                                        const double* dx, const double* dy, const double* ang,
                                        double th, double ch, double sh, double cam2,
@@ -382,14 +423,12 @@ cdef inline void ref_move(World* w, int i) noexcept nogil:
             hn = h + om
             c = left / om + AXLE / 2.0
             ht_minus(&w.ht, i, h, &c0, &s0)
-            c1 = cos(hn - M_PI / 2.0)
-            s1 = sin(hn - M_PI / 2.0)
+            ht_next_minus(&w.ht, i, hn, &c1, &s1)
         else:
             hn = h - om
             c = right / om + AXLE / 2.0
             ht_plus(&w.ht, i, h, &c0, &s0)
-            c1 = cos(hn + M_PI / 2.0)
-            s1 = sin(hn + M_PI / 2.0)
+            ht_next_plus(&w.ht, i, hn, &c1, &s1)
         dx = c * (c1 - c0)
         dy = c * (s1 - s0)
     w.x[i] += dx
@@ -418,13 +457,16 @@ cdef inline bint ref_collides(const World* w, int i) noexcept nogil:
     ``sqrt(d2) - 2R < 0`` holds exactly when the correctly rounded root is below 2R: never
     for d2 >= (2R)^2, always for d2 below REF_TOUCH_LO (whose root is 2.9e-5 mm short of 2R,
     far more than half an ulp); only in between is the root taken, so the decisions are the
-    reference's."""
+    reference's.  4 robots at a time where AVX2 is usable (``xd_ref_touch4``, the same
+    decisions)."""
     cdef double xi = w.x[i], yi = w.y[i], dx, dy, d2
     cdef double touch = 4.0 * ROBOT_RADIUS * ROBOT_RADIUS
     if xi - ROBOT_RADIUS <= 0.0 or w.arena - xi - ROBOT_RADIUS <= 0.0:
         return True
     if yi - ROBOT_RADIUS <= 0.0 or w.arena - yi - ROBOT_RADIUS <= 0.0:
         return True
+    if w.vec:
+        return ref_touch4(w.x, w.y, w.n, i, xi, yi, touch, REF_TOUCH_LO, 2.0 * ROBOT_RADIUS)
     cdef int j
     for j in range(w.n):
         if j != i:

@@ -15,7 +15,7 @@ import math
 import numpy as np
 import pytest
 
-from xdisc import RADIUS, Simulator
+from xdisc import RADIUS, Simulator, net_layout
 
 FAR = [4000.0, 4600.0, 0.0]
 STILL = [-1.0, 0.0, -1.0, -1.0]            # speed 0, LEDs off
@@ -232,3 +232,20 @@ def test_inputs_kept_from_the_previous_sensing_equal_recomputed_ones(task):
             if done_kept:
                 break
     assert kept.camera_reused > 1000 and fresh.camera_reused == 0
+
+
+@pytest.mark.parametrize("task", ["aggregation", "foraging"])
+def test_large_swarm_identical_with_its_shortcuts_on_and_off(task):
+    """40 robots in a crowd (many targets per observer): the camera targets sorted from their
+    previous order, the spans and arcs scanned and the collisions tested on lanes give the
+    same episodes, bit for bit, as the fresh insertion sort and the scalar loops."""
+    runs = []
+    for on in (True, False):
+        sim = Simulator(task, nrobots=40, maxsteps=150, simulation="reference")
+        params = np.random.default_rng(4).standard_normal(
+            net_layout(sim.ninputs, 4, 2, 10, 1, 1)["nparams"])
+        sim.sensing_reuse = sim.vector_sensing = on
+        sim.reset(3)
+        runs.append(sim.record(150, params=params))
+    for key in runs[0]:
+        assert np.array_equal(runs[0][key], runs[1][key]), key
