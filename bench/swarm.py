@@ -17,13 +17,15 @@ from N(0, 1) and from the Xavier initialisation:
     python bench/swarm.py            # full: 20 x 1000 steps per measurement, 5 rounds
     python bench/swarm.py --quick    # 2 x 250 steps, 2 rounds (a few seconds; CI)
     python bench/swarm.py --against 331fbe7    # this tree's xdisc against commit 331fbe7's
+    python bench/swarm.py --against 331fbe7 --simulation reference --nrobots 100 --params xavier
 
 ``--against REF`` compares two builds of xdisc on the machine's load of the moment: it extracts
 ``setup.py`` and ``xdisc/`` of the git ref REF into a temporary directory (``git archive``),
 compiles them there (``setup.py build_ext --inplace``, which needs Cython in this environment;
 ``--build-dir`` keeps and reuses the build), and runs this tree's xdisc and that one in two
 long-lived worker processes, each importing its own xdisc through ``sys.path``. They are driven
-in lockstep: every episode (N(0,1) parameters, 10 robots) runs on one build, then on the other,
+in lockstep: every episode (``--params``, default N(0,1); ``--nrobots``, default 10) runs on one
+build, then on the other,
 the order alternating between repeats, so both see the same minutes of the machine. Both run
 ``--simulation`` (default corrected; builds from before the reference mode only have the
 corrected one).  The last line gives each task's env steps/s of both builds and their ratio
@@ -274,17 +276,19 @@ def build_ref(ref: str, build_dir: Path | None) -> tuple[str, Path]:
 
 
 def against(ref: str, build_dir: Path | None, episodes: int, maxsteps: int,
-            repeats: int, simulation: str = "corrected") -> dict[str, Any]:
+            repeats: int, simulation: str = "corrected", nrobots: int = 10,
+            kind: str = "normal") -> dict[str, Any]:
     """Env steps/s of this tree's xdisc and of ``ref``'s, in lockstep (module docstring)."""
     commit, tree = build_ref(ref, build_dir)
     out: dict[str, Any] = {"ref": ref, "commit": commit, "episodes": episodes,
-                           "maxsteps": maxsteps, "repeats": repeats, "simulation": simulation}
+                           "maxsteps": maxsteps, "repeats": repeats, "simulation": simulation,
+                           "nrobots": nrobots, "params": kind}
     workers = {"this": Worker(ROOT), "ref": Worker(tree)}
     try:
         for task in ("aggregation", "foraging"):
-            params = params_of(task, "normal").tolist()
+            params = params_of(task, kind, nrobots).tolist()
             for wk in workers.values():
-                wk.ask(cmd="setup", task=task, nrobots=10, maxsteps=maxsteps, params=params,
+                wk.ask(cmd="setup", task=task, nrobots=nrobots, maxsteps=maxsteps, params=params,
                        simulation=simulation)
                 wk.ask(cmd="run", seed=0)                     # warm-up
             cpu = {name: 0.0 for name in workers}
@@ -321,22 +325,37 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="short measurements (CI)")
     parser.add_argument("--against", metavar="REF",
                         help="compare this tree's xdisc with the one of git ref REF, "
-                             "interleaved (N(0,1) parameters); the last line gives the ratios")
+                             "interleaved; the last line gives the ratios")
     parser.add_argument("--build-dir", type=Path, metavar="DIR",
                         help="with --against: build REF in DIR and keep it (reused next time)")
     parser.add_argument("--simulation", choices=MODES, default="corrected",
                         help="with --against: the mode both builds run (default corrected)")
+    parser.add_argument("--nrobots", type=int, default=10, metavar="N",
+                        help="with --against: robots per swarm (default 10)")
+    parser.add_argument("--episodes", type=int, metavar="E",
+                        help="with --against: episodes per task (default 20; --quick 2)")
+    parser.add_argument("--params", choices=("normal", "xavier"), default="normal",
+                        help="with --against: controller parameters, N(0,1) or Xavier "
+                             "(default normal)")
     args = parser.parse_args()
     episodes, maxsteps, repeats = (2, 250, 2) if args.quick else (20, 1000, 5)
     if args.against:
         try:
+            if args.nrobots < 2:
+                raise ValueError(f"--nrobots {args.nrobots}: the swarm tasks need >= 2 robots")
+            if args.episodes is not None:
+                if args.episodes < 1:
+                    raise ValueError(f"--episodes {args.episodes}: must be >= 1")
+                episodes = args.episodes
             res = against(args.against, args.build_dir, episodes, maxsteps, repeats,
-                          args.simulation)
+                          args.simulation, args.nrobots, args.params)
         except ValueError as exc:
             print(f"swarm.py: {exc}", file=sys.stderr)
             sys.exit(2)
+        label = "N(0,1)" if args.params == "normal" else "Xavier"
         print(f"{'task':12s} {'this tree':>12s} {args.against:>12s} {'ratio':>6s}  "
-              "(env steps/s, N(0,1) parameters, interleaved)")
+              f"(env steps/s, {label} parameters, {args.nrobots} robots, {args.simulation}, "
+              "interleaved)")
         for task in ("aggregation", "foraging"):
             r = res[task]
             print(f"{task:12s} {r['env_steps_per_s']:12,d} {r['ref_env_steps_per_s']:12,d} "

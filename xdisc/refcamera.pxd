@@ -41,7 +41,7 @@ cdef extern from *:
     #define XD_RC_HALF_PI (M_PI / 2.0)
     #define XD_RC_MIN_SPAN 0.00174        /* shorter spans are dropped */
     #define XD_RC_MARGIN 1e-9             /* rad: the bounds' margin over our kernels' error */
-    #define XD_RC_FEW 16                  /* up to this many robots: targets sorted afresh */
+    #define XD_RC_FEW 16                  /* up to this many robots (or targets before): sorted afresh */
     #define XD_RC_SCAN 8                  /* from this many stored spans: scanned 4 at a time */
 
     /* The C library's cos/sin of h - pi/2, h + pi/2 and h per robot, kept for the heading
@@ -377,13 +377,14 @@ cdef extern from *:
         const double ho = c->h[o], S = c->S;
         const double *D2 = c->pd2 + o * n;
         /* the targets within range, nearest first; ties: the higher index first (the order
-           the reference's insertion in index order gives).  Few robots (or nothing kept from
-           the previous sensing, c->reuse = 0): that insertion.  More: sorted from this
-           observer's order at its previous sensing (robots move little in a step: nearly
-           sorted already, about one comparison per target), the robots that came into range
-           appended; a sort gives the same order from any start. */
+           the reference's insertion in index order gives).  Few targets at the previous
+           sensing (or nothing kept from it, c->reuse = 0): that insertion.  More: sorted
+           from this observer's order at its previous sensing (robots move little in a step:
+           nearly sorted already, about one comparison per target), the robots that came
+           into range appended; a sort gives the same order from any start. */
         int nt = 0;
-        if (n <= XD_RC_FEW || !c->reuse) {
+        int *prev = c->ord + o * n;
+        if (n <= XD_RC_FEW || !c->reuse || c->nord[o] <= XD_RC_FEW) {
             for (int q = 0; q < n; q++) {
                 const double D = D2[q];
                 if (!(D < c->range2)) continue;
@@ -395,7 +396,6 @@ cdef extern from *:
                 nt++;
             }
         } else {
-            int *prev = c->ord + o * n;
             for (int k = 0; k < c->nord[o]; k++) {
                 const int q = prev[k];
                 if (D2[q] < c->range2) { c->tg[nt++] = q; c->inl[q] = 1; }
@@ -415,6 +415,8 @@ cdef extern from *:
                 }
                 c->tg[m] = q;
             }
+        }
+        if (n > XD_RC_FEW) {                   /* this order for the next sensing */
             for (int k = 0; k < nt; k++) prev[k] = c->tg[k];
             c->nord[o] = nt;
         }
