@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .options import NO_LEGACY, TASK_REVISION, ConfigError, Option, suggest
+from .options import ALGO_REVISION, NO_LEGACY, TASK_REVISION, ConfigError, Option, suggest
 from .registry import get_strategy, get_task_spec, strategy_names
 from .safefiles import refuse_special
 from .strategies.strategy import Strategy
@@ -183,10 +183,14 @@ class Experiment:
         after the first release is left out while it holds its :attr:`Option.legacy` value
         (the behaviour of the code before it), so older runs keep their fingerprint.  A
         task whose numbers changed since its first release adds its
-        :attr:`~evorobotpy3.task.TaskSpec.revision`."""
+        :attr:`~evorobotpy3.task.TaskSpec.revision`, an algorithm its
+        :meth:`~evorobotpy3.strategies.strategy.Strategy.revision` for these options."""
         out: dict[str, Any] = {"[EXP] environment": self.environment, "[EXP] algo": self.algo}
         if self.task_spec.revision:  # the task's numbers changed after its first release
             out[TASK_REVISION] = self.task_spec.revision
+        algo_revision = self.strategy_cls.revision(self.algo_opts)
+        if algo_revision:  # so did the algorithm's, for these options
+            out[ALGO_REVISION] = algo_revision
         legacy = self._legacy_values()
         for section, values in (("ALGO", self.algo_opts), ("POLICY", self.policy_opts),
                                 ("ENV", self.env_opts)):

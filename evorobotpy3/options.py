@@ -178,6 +178,8 @@ def shown(value: str) -> str:
 
 #: The settings key of :attr:`evorobotpy3.task.TaskSpec.revision`.
 TASK_REVISION = "[EXP] task revision"
+#: The settings key of :meth:`evorobotpy3.strategies.strategy.Strategy.revision`.
+ALGO_REVISION = "[ALGO] revision"
 
 
 def settings_change(saved: Any, now: Mapping[str, Any]) -> str:
@@ -196,6 +198,9 @@ def settings_change(saved: Any, now: Mapping[str, Any]) -> str:
     if saved.get(TASK_REVISION) != now.get(TASK_REVISION):
         more += (": the task's numbers changed since that run was made (see the task's "
                  "documentation); its own code version reproduces it")
+    elif saved.get(ALGO_REVISION) != now.get(ALGO_REVISION):
+        more += (": the algorithm's numbers for these options changed since that run was "
+                 "made (docs/algorithms.md); its own code version reproduces it")
     return "changed: " + "; ".join(changes[:3]) + more
 
 

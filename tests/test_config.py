@@ -185,6 +185,24 @@ def test_a_task_whose_numbers_changed_carries_its_revision_in_the_fingerprint(wr
     assert "[EXP] task revision absent -> 1" in message and "numbers changed" in message
 
 
+def test_active_cmaes_carries_its_revision_and_the_paper_cmaes_none(write_ini):
+    """Active CMA-ES's c_σ changed after its first release (revision 1): its settings name
+    it, so a checkpoint of the earlier rule is refused with the reason; active = 0 (the
+    paper's algorithm) and the other strategies keep the fingerprint they always had."""
+    from evorobotpy3.options import settings_change
+
+    base = "[EXP]\nenvironment = rosenbrock\nalgo = {algo}\n[ALGO]\n{extra}"
+    active = load_experiment(str(write_ini(base.format(algo="CMA-ES", extra="active = 1\n"))))
+    paper = load_experiment(str(write_ini(base.format(algo="CMA-ES", extra=""))))
+    snes = load_experiment(str(write_ini(base.format(algo="sNES", extra=""))))
+    assert active.settings()["[ALGO] revision"] == 1
+    assert "[ALGO] revision" not in paper.settings() and "[ALGO] revision" not in snes.settings()
+    before = {k: v for k, v in active.settings().items() if k != "[ALGO] revision"}
+    message = settings_change(before, active.settings())
+    assert "[ALGO] revision absent -> 1" in message
+    assert "algorithm's numbers for these options changed" in message
+
+
 def test_every_option_that_cannot_apply_to_a_flipped_algorithm_is_named_at_once(tmp_path):
     """Flipping hopper.ini to the hill climber names symmetric and wdecay in one line."""
     text = (ROOT / "environments" / "hopper.ini").read_text(encoding="utf-8")

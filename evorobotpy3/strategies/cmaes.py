@@ -197,6 +197,12 @@ class CMAES(GaussianES):
     )
     tell_counter = "generation"
 
+    @classmethod
+    def revision(cls, opts: Mapping[str, Any]) -> int:
+        """1 for active CMA-ES: its c_σ became pycma's (+3) after its first release; the
+        paper's algorithm (``active = 0``) never changed."""
+        return 1 if opts.get("active") else 0
+
     def __init__(self, x0: np.ndarray, opts: Mapping[str, Any] | float | None = None,
                  **front: Any) -> None:
         super().__init__(x0, opts, **front)

@@ -410,6 +410,14 @@ class Strategy(ABC):
         return self.result
 
     @classmethod
+    def revision(cls, opts: Mapping[str, Any]) -> int:
+        """How often the numbers of runs with the resolved options ``opts`` changed since
+        their first release (0: never).  A non-zero value enters the run's settings
+        (``[ALGO] revision``), so a checkpoint made before the change is not resumed under
+        the new rule."""
+        return 0
+
+    @classmethod
     def resolve(cls, opts: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """The resolved options (defaults filled in, values validated); raises ConfigError."""
         return resolve_options(cls.name, cls.options, opts)
