@@ -21,13 +21,16 @@ import contextlib
 import traceback
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
+from typing import Any, TypeVar
 
 import numpy as np
 
 from ..blas import blas_is_multithreaded, single_blas_thread
 from ..task import EvalResult, Task
 
-__all__ = ["EvaluationError", "Evaluator", "SerialEvaluator", "StopRequested"]
+__all__ = ["EvaluationError", "Evaluator", "RootFailed", "SerialEvaluator", "StopRequested"]
+
+T = TypeVar("T")
 
 
 class EvaluationError(RuntimeError):
@@ -40,6 +43,12 @@ class EvaluationError(RuntimeError):
     def __init__(self, message: str, details: str = "") -> None:
         super().__init__(message)
         self.details = details
+
+
+class RootFailed(RuntimeError):
+    """Raised on the MPI ranks other than 0 when rank 0 failed in an action that it alone
+    performs (writing the run's files, taking its lock): they stop with it, silently, while
+    rank 0 reports its own error."""
 
 
 class StopRequested(Exception):
@@ -87,6 +96,24 @@ class Evaluator(ABC):
         """True if ``flag`` is true in any process of the run: collective under MPI (every
         rank calls it and gets the same answer), elsewhere ``flag`` itself."""
         return bool(flag)
+
+    def on_root(self, action: Callable[..., T], *args: Any) -> T | None:
+        """Run ``action(*args)`` in the root process only (it writes the run's files) and return
+        its result there (None elsewhere).  Collective under MPI: when it raises on rank 0,
+        every rank raises (rank 0 the exception itself, the others a RootFailed), so no
+        rank is left waiting for rank 0 in the next collective call."""
+        result: T | None = None
+        failure: BaseException | None = None
+        if self.is_root:
+            try:
+                result = action(*args)
+            except Exception as err:  # noqa: BLE001  (raised again below, after agreeing)
+                failure = err
+        if self.agree_any(failure is not None):
+            if failure is not None:
+                raise failure
+            raise RootFailed("MPI rank 0 failed (its message says why); every rank stopped")
+        return result
 
     def close(self) -> None:
         """Stop workers and release resources."""

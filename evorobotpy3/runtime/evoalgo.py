@@ -243,9 +243,14 @@ class Run:
         """Write every run file (rank 0 only), each atomically, the checkpoint first.
 
         A failed write (full disk, folder removed, …) raises :class:`runfiles.RunFileError`;
-        files already on disk stay as the previous save left them."""
-        if not self.evaluator.is_root:
-            return
+        files already on disk stay as the previous save left them.  Under MPI the outcome
+        is collective (:meth:`Evaluator.on_root`): when rank 0 fails every rank stops, so
+        none is left waiting for it in the next generation's all-gather."""
+        self.evaluator.on_root(lambda: self._write_run_files(elapsed, finished))
+        self.saved_gen = self.gen
+
+    def _write_run_files(self, elapsed: float, finished: bool) -> None:
+        """The writes of :meth:`save` (rank 0)."""
         self.before_save()
         p = self.paths
         stat = list(self.stat)
@@ -270,7 +275,6 @@ class Run:
                     f"{target}: cannot write ({err.strerror or err}); "
                     f"{self._kept(target != p.checkpoint)}; fix the cause, then continue "
                     "with --resume") from None
-        self.saved_gen = self.gen
 
     def _kept(self, checkpoint_written: bool) -> str:
         """What a save cut short leaves on disk: the checkpoint is written first, and it
@@ -363,6 +367,9 @@ class Run:
             due = (not self.saved_gen or since >= saveeach
                    or self.gen - self.saved_gen >= SAVE_EVERY_GENERATIONS
                    or save_cost <= SAVE_COST_SHARE * since)
+            # rank 0's clock decides (a rank's own clock would make the ranks save, a
+            # collective call, at different generations)
+            due = self.evaluator.agree_any(self.evaluator.is_root and due)
             if due and self.steps < self.budget:
                 self.save(elapsed, finished=False)
                 last_save = self.clock()

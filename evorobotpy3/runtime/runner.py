@@ -332,13 +332,12 @@ def evolve(exp: Experiment, run_seeds: Sequence[int], folder: Path, workers: int
             paths = runfiles.RunPaths(folder, seed)
             if _finished(paths, exp) and not force:
                 notify(f"Seed {seed}: already finished in {folder}, skipped")
-                if evaluator.is_root:
-                    _remove_leftovers(paths)
-                    _write_folder_ini(exp, paths, task.nparams)
+                evaluator.on_root(_tidy_finished, exp, paths, task.nparams)
                 evaluate_heldout(exp, task, evaluator, paths, notify, stop)
                 yield RunOutcome(seed, folder, "skipped", None)
                 continue
-            with _run_lock(paths, evaluator.is_root, notify) as lock:
+            with contextlib.ExitStack() as held:
+                lock = evaluator.on_root(_take_lock, held, paths, notify)
                 if evaluator.agree_any(evaluator.is_root and not force
                                        and _finished(paths, exp)):
                     notify(f"Seed {seed}: finished by another job meanwhile, skipped")
@@ -357,12 +356,19 @@ def evolve(exp: Experiment, run_seeds: Sequence[int], folder: Path, workers: int
         task.close()
 
 
-def _run_lock(paths: runfiles.RunPaths, is_root: bool, notify: Callable[[str], None]
-              ) -> contextlib.AbstractContextManager[runfiles.RunLock | None]:
-    if not is_root:
-        return contextlib.nullcontext()
+def _take_lock(held: contextlib.ExitStack, paths: runfiles.RunPaths,
+               notify: Callable[[str], None]) -> runfiles.RunLock:
+    """Take the run's lock (rank 0, through :meth:`Evaluator.on_root`), released when
+    ``held`` closes."""
     paths.folder.mkdir(parents=True, exist_ok=True)
-    return runfiles.RunLock(paths, notify)
+    return held.enter_context(runfiles.RunLock(paths, notify))
+
+
+def _tidy_finished(exp: Experiment, paths: runfiles.RunPaths, nparams: int) -> None:
+    """What a finished run's folder gets when the run is skipped: no temporaries, and the
+    folder's experiment.ini (rank 0)."""
+    _remove_leftovers(paths)
+    _write_folder_ini(exp, paths, nparams)
 
 
 class _SaveGuard:
@@ -417,8 +423,7 @@ def _one_run(exp: Experiment, task: Task, fresh_state: dict, paths: runfiles.Run
              ) -> RunOutcome:
     """One replication, with the run's lock held; ``guard`` runs before each save."""
     seed, folder = paths.seed, paths.folder
-    if evaluator.is_root:
-        _remove_leftovers(paths)
+    evaluator.on_root(_remove_leftovers, paths)
     started = any(p.exists() for p in paths.outputs)
     if started and not (resume or force):
         raise ConfigError(existing_run_message(paths, exp))
@@ -426,9 +431,8 @@ def _one_run(exp: Experiment, task: Task, fresh_state: dict, paths: runfiles.Run
         other = _completed_steps(paths, exp) is None and os.path.lexists(paths.json)
         if other:  # files of other settings, or unreadable, and nothing to resume from
             raise ConfigError(existing_run_message(paths, exp))
-    if force and not resume and evaluator.is_root:
-        for stale in paths.outputs:
-            stale.unlink(missing_ok=True)
+    if force and not resume:
+        evaluator.on_root(lambda: [stale.unlink(missing_ok=True) for stale in paths.outputs])
     task.set_state(fresh_state)
     evaluator.set_task_state(task.get_state())
     run = Run(exp, task, seed, folder, evaluator, progress)
@@ -449,6 +453,16 @@ def _one_run(exp: Experiment, task: Task, fresh_state: dict, paths: runfiles.Run
     summary = run.run()
     status = "finished" if summary.steps >= run.budget else "interrupted"
     return RunOutcome(seed, folder, status, summary)
+
+
+def _write_heldout(paths: runfiles.RunPaths, record: HeldOut) -> None:
+    """Write ``heldoutS<seed>.json`` (rank 0), a failure as a :class:`runfiles.RunFileError`."""
+    try:
+        runfiles.write_text(paths.heldout, heldout_text(record))
+    except OSError as err:
+        raise runfiles.RunFileError(
+            f"{paths.heldout}: cannot write ({err.strerror or err}); the run's own files "
+            "are intact; fix the cause, then run the same command again") from None
 
 
 def _heldout_is_current(paths: runfiles.RunPaths, episodes: int) -> bool:
@@ -487,13 +501,7 @@ def evaluate_heldout(exp: Experiment, task: Task, evaluator: Evaluator,
                     else -np.inf for r in results)
     record = HeldOut(paths.seed, paths.bestg.name, file_digest(paths.bestg), fitness,
                      tuple(int(r.steps) for r in results), task.deterministic)
-    if evaluator.is_root:
-        try:
-            runfiles.write_text(paths.heldout, heldout_text(record))
-        except OSError as err:
-            raise runfiles.RunFileError(
-                f"{paths.heldout}: cannot write ({err.strerror or err}); the run's own files "
-                "are intact; fix the cause, then run the same command again") from None
+    evaluator.on_root(lambda: _write_heldout(paths, record))
     kind = "one episode (deterministic task)" if task.deterministic else (
         f"{episodes} held-out episodes")
     notify(f"Seed {paths.seed}: held-out F {record.mean:.6g} (std {record.std:.3g}) on "

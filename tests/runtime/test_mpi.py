@@ -247,5 +247,33 @@ def test_folder_checks_are_rank_zeros_and_stop_every_rank(tmp_path):
     assert refused.stderr.count("es.py: ") == 1, refused.stderr
 
 
+@pytest.mark.mpi
+@needs_mpi
+def test_a_save_that_fails_on_rank_zero_stops_every_rank(tmp_path):
+    """Rank 0 alone writes the run's files; when a save fails there (here: the output
+    folder moved away mid-run), every rank stops with it instead of waiting for rank 0 in
+    the next all-gather, and the error is printed once."""
+    ini = _ini(tmp_path, 0.5)
+    out = tmp_path / "mpi"
+    proc = subprocess.Popen([MPIEXEC, "-n", "2", sys.executable, str(ROOT / "bin" / "es.py"),
+                             "-f", str(ini), "-o", str(out), "-q"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=_env())
+    deadline = time.monotonic() + 120
+    while not (out / "runS1.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    time.sleep(0.2)  # let the first save end before the folder goes
+    out.rename(tmp_path / "moved")
+    try:
+        _stdout, stderr = proc.communicate(timeout=120)  # a rank left waiting times out here
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail("a rank was left waiting after rank 0's save failed")
+    assert proc.returncode == 2, stderr
+    assert stderr.count("es.py: ") == 1, stderr
+    assert "the output folder was removed or moved" in stderr
+    assert not out.exists()  # nothing was created in its place
+
+
 if __name__ == "__main__":
     drive(Path(sys.argv[1]))
