@@ -16,6 +16,7 @@ STUDIES = {     # committed compare/ folder: (run folders, extra compare.py argu
     "foraging/compare": (["foraging/runs/foraging"], []),
     "swarm_cmaes/compare": (["swarm_cmaes/runs/aggregation", "swarm_cmaes/runs/foraging"], []),
     "swarm_cmaes/compare_tenth": (["swarm_cmaes/runs_tenth/foraging"], []),
+    "swarm_reference/compare": (["swarm_reference/runs/aggregation"], []),
 }
 TABLES = ("tables.md", "tables.tex", "performance.csv", "performance_inrun.csv",
           "param_size.csv", "runtime.csv", "spearman.csv", "pairwise_vs_base.csv",
@@ -31,6 +32,8 @@ READMES = {
     "swarm_cmaes/README.md": (["swarm_cmaes/compare", "swarm_cmaes/compare_tenth"],
                               ["swarm_cmaes/runs/aggregation", "swarm_cmaes/runs/foraging",
                                "swarm_cmaes/runs_tenth/foraging"], []),
+    "swarm_reference/README.md": (["swarm_reference/compare", "swarm_reference/transfer"],
+                                  ["swarm_reference/runs/aggregation"], []),
 }
 
 #: Numbers a README may state that define its task rather than measure it (each one in
@@ -53,6 +56,26 @@ def test_rosenbrock_targets_are_reproduced_from_the_run_files():
     proc = run_script(RESULTS / "rosenbrock" / "targets.py", cwd=ROOT)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout == (RESULTS / "rosenbrock" / "compare" / "targets.csv").read_text()
+
+
+def test_swarm_reference_transfer_is_reproduced(tmp_path):
+    """The reference study's best genomes, scored again by today's code: under the runs' own
+    settings each held-out F is the committed one exactly, and under the corrected
+    simulation the committed transfer table comes out byte for byte."""
+    study = RESULTS / "swarm_reference"
+    runs = str(study / "runs" / "aggregation")
+    own = run_script("transfer.py", "-f", str(study / "aggregation_reference.ini"), runs,
+                     "-o", str(tmp_path / "own"), "-q", cwd=ROOT)
+    assert own.returncode == 0, own.stderr
+    rows = (tmp_path / "own" / "transfer.csv").read_text().splitlines()[1:]
+    assert len(rows) == 20 and all(float(r.split(",")[-1]) == 0.0 for r in rows), rows
+    other = run_script("transfer.py", "-f", str(study / "aggregation_corrected.ini"), runs,
+                       "-o", str(tmp_path / "other"), "--own", "reference", "--other",
+                       "corrected", "-q", cwd=ROOT)
+    assert other.returncode == 0, other.stderr
+    for name in ("transfer.csv", "transfer.md"):
+        assert (tmp_path / "other" / name).read_bytes() == (study / "transfer" / name
+                                                             ).read_bytes(), name
 
 
 @pytest.mark.parametrize("readme", sorted(READMES))
