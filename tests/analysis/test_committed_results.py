@@ -17,6 +17,7 @@ STUDIES = {     # committed compare/ folder: (run folders, extra compare.py argu
     "swarm_cmaes/compare": (["swarm_cmaes/runs/aggregation", "swarm_cmaes/runs/foraging"], []),
     "swarm_cmaes/compare_tenth": (["swarm_cmaes/runs_tenth/foraging"], []),
     "swarm_reference/compare": (["swarm_reference/runs/aggregation"], []),
+    "halfcheetah/compare": (["halfcheetah/runs/halfcheetah"], []),
 }
 TABLES = ("tables.md", "tables.tex", "performance.csv", "performance_inrun.csv",
           "param_size.csv", "runtime.csv", "spearman.csv", "pairwise_vs_base.csv",
@@ -34,6 +35,7 @@ READMES = {
                                "swarm_cmaes/runs_tenth/foraging"], []),
     "swarm_reference/README.md": (["swarm_reference/compare", "swarm_reference/transfer"],
                                   ["swarm_reference/runs/aggregation"], []),
+    "halfcheetah/README.md": (["halfcheetah/compare"], ["halfcheetah/runs/halfcheetah"], []),
 }
 
 #: Numbers a README may state that define its task rather than measure it (each one in
