@@ -54,57 +54,34 @@ cdef extern from *:
         double *key_np, *c_np, *s_np;  /* (kept for a move undone: the next try is the same) */
     } XdHeadingTrig;
 
-    static inline void xd_ht_minus(XdHeadingTrig *t, int i, double h, double *c, double *s) {
-        if (t->key_m[i] != h) {
-            const double a = h - XD_RC_HALF_PI;
-            t->c_m[i] = cos(a);
-            t->s_m[i] = sin(a);
-            t->key_m[i] = h;
+    /* one slot: the C library's cos/sin of angle a, kept for key h (a follows from h) */
+    static inline void xd_ht_slot(double *key, double *cv, double *sv, int i, double h,
+                                  double a, double *c, double *s) {
+        if (key[i] != h) {
+            cv[i] = cos(a);
+            sv[i] = sin(a);
+            key[i] = h;
         }
-        *c = t->c_m[i];
-        *s = t->s_m[i];
+        *c = cv[i];
+        *s = sv[i];
+    }
+    static inline void xd_ht_minus(XdHeadingTrig *t, int i, double h, double *c, double *s) {
+        xd_ht_slot(t->key_m, t->c_m, t->s_m, i, h, h - XD_RC_HALF_PI, c, s);
     }
     static inline void xd_ht_plus(XdHeadingTrig *t, int i, double h, double *c, double *s) {
-        if (t->key_p[i] != h) {
-            const double a = h + XD_RC_HALF_PI;
-            t->c_p[i] = cos(a);
-            t->s_p[i] = sin(a);
-            t->key_p[i] = h;
-        }
-        *c = t->c_p[i];
-        *s = t->s_p[i];
+        xd_ht_slot(t->key_p, t->c_p, t->s_p, i, h, h + XD_RC_HALF_PI, c, s);
     }
     static inline void xd_ht_zero(XdHeadingTrig *t, int i, double h, double *c, double *s) {
-        if (t->key_0[i] != h) {
-            t->c_0[i] = cos(h);
-            t->s_0[i] = sin(h);
-            t->key_0[i] = h;
-        }
-        *c = t->c_0[i];
-        *s = t->s_0[i];
+        xd_ht_slot(t->key_0, t->c_0, t->s_0, i, h, h, c, s);
     }
     /* cos/sin of hn - pi/2 (hn + pi/2) for the new heading hn of robot i's turning move */
     static inline void xd_ht_next_minus(XdHeadingTrig *t, int i, double hn, double *c,
                                         double *s) {
-        if (t->key_nm[i] != hn) {
-            const double a = hn - XD_RC_HALF_PI;
-            t->c_nm[i] = cos(a);
-            t->s_nm[i] = sin(a);
-            t->key_nm[i] = hn;
-        }
-        *c = t->c_nm[i];
-        *s = t->s_nm[i];
+        xd_ht_slot(t->key_nm, t->c_nm, t->s_nm, i, hn, hn - XD_RC_HALF_PI, c, s);
     }
     static inline void xd_ht_next_plus(XdHeadingTrig *t, int i, double hn, double *c,
                                        double *s) {
-        if (t->key_np[i] != hn) {
-            const double a = hn + XD_RC_HALF_PI;
-            t->c_np[i] = cos(a);
-            t->s_np[i] = sin(a);
-            t->key_np[i] = hn;
-        }
-        *c = t->c_np[i];
-        *s = t->s_np[i];
+        xd_ht_slot(t->key_np, t->c_np, t->s_np, i, hn, hn + XD_RC_HALF_PI, c, s);
     }
     /* a value of the minus (plus) slot computed elsewhere, for heading h */
     static inline void xd_ht_keep_minus(XdHeadingTrig *t, int i, double h, double c, double s) {
