@@ -95,7 +95,11 @@ class Evaluator(ABC):
     def agree_any(self, flag: bool) -> bool:
         """True if ``flag`` is true in any process of the run: collective under MPI (every
         rank calls it and gets the same answer), elsewhere ``flag`` itself."""
-        return bool(flag)
+        return self.agree_each((flag,))[0]
+
+    def agree_each(self, flags: Sequence[bool]) -> tuple[bool, ...]:
+        """:meth:`agree_any` of each flag, in one collective call under MPI."""
+        return tuple(bool(flag) for flag in flags)
 
     def on_root(self, action: Callable[..., T], *args: Any) -> T | None:
         """Run ``action(*args)`` in the root process only (it writes the run's files) and return

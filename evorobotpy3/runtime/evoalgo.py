@@ -246,7 +246,7 @@ class Run:
         files already on disk stay as the previous save left them.  Under MPI the outcome
         is collective (:meth:`Evaluator.on_root`): when rank 0 fails every rank stops, so
         none is left waiting for it in the next generation's all-gather."""
-        self.evaluator.on_root(lambda: self._write_run_files(elapsed, finished))
+        self.evaluator.on_root(self._write_run_files, elapsed, finished)
         self.saved_gen = self.gen
 
     def _write_run_files(self, elapsed: float, finished: bool) -> None:
@@ -361,15 +361,17 @@ class Run:
                                        self.bestfit, self.bestgfit, float(last[BESTSAM]),
                                        float(last[AVGFIT]), float(last[WEIGHTSIZE]), elapsed,
                                        self.invalid, eta))
-            if self.evaluator.agree_stop(self.should_stop()):  # collective under MPI
-                break
             since = now - last_save
             due = (not self.saved_gen or since >= saveeach
                    or self.gen - self.saved_gen >= SAVE_EVERY_GENERATIONS
                    or save_cost <= SAVE_COST_SHARE * since)
-            # rank 0's clock decides (a rank's own clock would make the ranks save, a
-            # collective call, at different generations)
-            due = self.evaluator.agree_any(self.evaluator.is_root and due)
+            # one collective call under MPI: any rank's stop request stops every rank, and
+            # rank 0's clock decides whether a save is due (each rank's own clock would make
+            # the ranks save, a collective call, at different generations)
+            stop, due = self.evaluator.agree_each((self.should_stop(),
+                                                   self.evaluator.is_root and due))
+            if stop:
+                break
             if due and self.steps < self.budget:
                 self.save(elapsed, finished=False)
                 last_save = self.clock()

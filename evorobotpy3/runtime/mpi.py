@@ -159,5 +159,8 @@ class MPIEvaluator(Evaluator):
     def set_task_state(self, state: Mapping[str, np.ndarray]) -> None:
         self.task.set_state(state)
 
-    def agree_any(self, flag: bool) -> bool:
-        return bool(self.comm.allreduce(int(bool(flag)), op=_mpi_max()))
+    def agree_each(self, flags: Sequence[bool]) -> tuple[bool, ...]:
+        mine = np.array([bool(flag) for flag in flags], dtype=np.int32)
+        agreed = np.empty_like(mine)
+        self.comm.Allreduce(mine, agreed, op=_mpi_max())
+        return tuple(bool(v) for v in agreed)

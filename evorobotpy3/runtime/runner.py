@@ -416,6 +416,12 @@ def _remove_leftovers(paths: runfiles.RunPaths) -> None:
         runfiles.remove_temporaries(output)
 
 
+def _remove_outputs(paths: runfiles.RunPaths) -> None:
+    """Remove the run's files (``--force`` without ``--resume``: the run starts anew)."""
+    for stale in paths.outputs:
+        stale.unlink(missing_ok=True)
+
+
 def _one_run(exp: Experiment, task: Task, fresh_state: dict, paths: runfiles.RunPaths,
              evaluator: Evaluator, resume: bool, force: bool,
              progress: Callable[[Progress], None] | None, notify: Callable[[str], None],
@@ -432,7 +438,7 @@ def _one_run(exp: Experiment, task: Task, fresh_state: dict, paths: runfiles.Run
         if other:  # files of other settings, or unreadable, and nothing to resume from
             raise ConfigError(existing_run_message(paths, exp))
     if force and not resume:
-        evaluator.on_root(lambda: [stale.unlink(missing_ok=True) for stale in paths.outputs])
+        evaluator.on_root(_remove_outputs, paths)
     task.set_state(fresh_state)
     evaluator.set_task_state(task.get_state())
     run = Run(exp, task, seed, folder, evaluator, progress)
@@ -501,7 +507,7 @@ def evaluate_heldout(exp: Experiment, task: Task, evaluator: Evaluator,
                     else -np.inf for r in results)
     record = HeldOut(paths.seed, paths.bestg.name, file_digest(paths.bestg), fitness,
                      tuple(int(r.steps) for r in results), task.deterministic)
-    evaluator.on_root(lambda: _write_heldout(paths, record))
+    evaluator.on_root(_write_heldout, paths, record)
     kind = "one episode (deterministic task)" if task.deterministic else (
         f"{episodes} held-out episodes")
     notify(f"Seed {paths.seed}: held-out F {record.mean:.6g} (std {record.std:.3g}) on "
