@@ -173,8 +173,9 @@ class Console:
 
 
 class ProgressPrinter:
-    """Prints the progress line, at most once per second (first and last always), with
-    "run k of N" and the grid's time left when the command runs several runs."""
+    """Prints the progress line, at most once per second (first, last and those of a
+    restart always, unless quiet), with "run k of N" and the grid's time left when the
+    command runs several runs."""
 
     def __init__(self, quiet: bool, clock: report.GridClock | None = None,
                  console: Console | None = None) -> None:
@@ -187,7 +188,8 @@ class ProgressPrinter:
 
     def __call__(self, progress: Progress) -> None:
         now = time.monotonic()
-        if (progress.gen == 1 or (not self.quiet and now - self.last >= 1.0)):
+        if progress.gen == 1 or (not self.quiet and (now - self.last >= 1.0
+                                                     or progress.restart is not None)):
             self._print(progress)
             self.last = now
         else:

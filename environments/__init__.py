@@ -1,9 +1,10 @@
 """The tasks of evorobotpy3 and their ready ``.ini`` experiments.
 
 Importing this package registers every task with :mod:`evorobotpy3.registry`, by entry
-points (``rosenbrock`` is imported when first looked up), and registers the Gymnasium ids
-under the ``evorobotpy3/`` namespace (PyBullet locomotion, the swarms), as Gymnasium's own
-``gym.make("environments:evorobotpy3/…")`` expects of the module it imports.  A module
+points (the test functions ``rosenbrock`` and ``rastrigin`` are imported when first looked
+up), and registers the Gymnasium ids under the ``evorobotpy3/`` namespace (PyBullet
+locomotion, the swarms), as Gymnasium's own ``gym.make("environments:evorobotpy3/…")``
+expects of the module it imports.  A module
 whose optional dependency is missing (PyBullet, xdisc, Gymnasium) is skipped; the registry
 names it, in one line, when a name it would provide is asked for.
 """
@@ -24,7 +25,8 @@ __all__ = ["BUILTIN_TASKS", "READY_DIR", "register_locomotion"]
 READY_DIR = Path(__file__).resolve().parent
 
 #: Each task of this package → the entry point that registers it.
-_TASKS = {"rosenbrock": f"{__name__}.rosenbrock:register",
+_TASKS = {"rosenbrock": f"{__name__}.functions:register",
+          "rastrigin": f"{__name__}.functions:register",
           "aggregation": f"{__name__}.swarm:register",
           "foraging": f"{__name__}.swarm:register"}
 

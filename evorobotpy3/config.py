@@ -4,7 +4,8 @@ Sections:
 
 * ``[EXP]``    – ``environment`` (required) and ``algo`` (declared here);
 * ``[ALGO]``   – the generation loop's options (:data:`LOOP_OPTIONS`: ``maxmsteps``,
-  ``statinterval``, ``saveeach``) plus the chosen strategy's own options; an option that
+  ``statinterval``, ``saveeach``, and IPOP's ``restarts``, ``popfactor``, ``tolfun``,
+  ``tolx``) plus the chosen strategy's own options; an option that
   only other registered algorithms declare is accepted, validated as they declare it, and
   not used (:attr:`Experiment.unused_opts`), so flipping ``algo =`` in a file is enough;
   a strategy may refuse values it cannot honour (:class:`~evorobotpy3.strategies.strategy.
@@ -114,6 +115,19 @@ LOOP_OPTIONS: tuple[Option, ...] = (
            f"{100 * SAVE_COST_SHARE:g} % of the time since the last one (so long generations "
            "are all saved)",
            low=0.0),
+    Option("restarts", int, 0, "IPOP (Auger and Hansen, 2005): when the search has "
+           "converged (tolfun, tolx, or a covariance condition above 1e14), start again from "
+           "a new initial genome with popfactor times the population, at most this many "
+           "times, within the same budget; CMA-ES, sNES and xNES; 0 = never (the paper)",
+           low=0, legacy=0),
+    Option("popfactor", float, 2.0, "with restarts: each restart multiplies the directions "
+           "per generation (samplesize) by this", low=1.0, low_open=True, legacy=2.0),
+    Option("tolfun", float, 1e-12, "with restarts: converged when the best fitness of each of "
+           "the last 10 + ceil(30 d / samplesize) generations and every fitness of the latest "
+           "lie within this range", low=0.0, legacy=1e-12),
+    Option("tolx", float, 1e-12, "with restarts: converged when the largest standard "
+           "deviation of a coordinate has shrunk below this share of its value at the start",
+           low=0.0, legacy=1e-12),
 )
 _LOOP_NAMES = frozenset(o.name for o in LOOP_OPTIONS)
 
@@ -150,10 +164,11 @@ class Experiment:
         """The [ALGO] values of the strategy itself (the loop's options left out)."""
         return {k: v for k, v in self.algo_opts.items() if k not in _LOOP_NAMES}
 
-    def build_strategy(self, x0: Any) -> Strategy:
-        """Construct the strategy around the initial genome ``x0``."""
+    def build_strategy(self, x0: Any, overrides: dict[str, Any] | None = None) -> Strategy:
+        """Construct the strategy around the initial genome ``x0`` (``overrides``: options
+        that replace the file's, e.g. a restart's samplesize)."""
         try:
-            return self.strategy_cls(x0, self.strategy_opts)
+            return self.strategy_cls(x0, {**self.strategy_opts, **(overrides or {})})
         except ConfigError as err:
             raise err.located(file=self.path, section="ALGO") from None
 

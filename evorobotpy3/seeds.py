@@ -10,6 +10,7 @@ evaluate, or in which order.  The strategy's generator is seeded with a
 * ``candidate_seed(run_seed, gen, k)`` – the job seed of candidate/pair k in generation gen;
 * ``test_seed(run_seed, t)`` – post-evaluation episode t (the same every generation);
 * ``init_seed(run_seed)`` – initial genome (network weights, Rosenbrock's x0);
+* ``restart_seed(run_seed, r)`` – initial genome of restart r ≥ 1 (``[ALGO] restarts``);
 * ``episode_seed(job_seed, e)`` – episode e of a multi-episode job (env reset and noise);
 * ``heldout_seed(run_seed, t)`` – held-out episode t, evaluated once the run has finished.
 
@@ -29,13 +30,13 @@ from collections.abc import Iterable
 import numpy as np
 
 __all__ = ["HELDOUT_BASE", "RUN_SEED_MAX", "candidate_seed", "candidate_seeds",
-           "check_run_seeds", "episode_seed", "heldout_seed", "init_seed", "sampling_rng",
-           "test_seed"]
+           "check_run_seeds", "episode_seed", "heldout_seed", "init_seed", "restart_seed",
+           "sampling_rng", "test_seed"]
 
 #: The largest run seed (the smallest is 0).
 RUN_SEED_MAX = 2**63 - 1
 
-_SAMPLING, _CANDIDATE, _TEST, _INIT, _EPISODE, _HELDOUT = 1, 2, 3, 4, 5, 6
+_SAMPLING, _CANDIDATE, _TEST, _INIT, _EPISODE, _HELDOUT, _RESTART = 1, 2, 3, 4, 5, 6, 7
 
 #: Held-out job seeds start here: every other seed of a run is a 32-bit hash, below it.
 HELDOUT_BASE = 1 << 32
@@ -103,6 +104,12 @@ def test_seed(run_seed: int, t: int) -> int:
 def init_seed(run_seed: int) -> int:
     """Seed of the initial genome."""
     return _derive(run_seed, _INIT)
+
+
+def restart_seed(run_seed: int, restart: int) -> int:
+    """Seed of the initial genome of restart ``restart`` (1, 2, ...; the first search
+    starts from :func:`init_seed`)."""
+    return _derive(run_seed, _RESTART, restart)
 
 
 def episode_seed(job_seed: int, e: int) -> int:

@@ -42,7 +42,9 @@ def test_the_walk_covers_every_ready_file():
 
 def test_every_ready_file_runs_a_generation_under_every_es(tmp_path):
     """Each ready file × CMA-ES, sNES, xNES, OpenAI-ES: the file loads with only its algo
-    line changed, and one generation runs (episodes cut to 1 × 20 steps to stay fast)."""
+    line changed, and one generation runs (episodes cut to 1 × 20 steps to stay fast).
+    A file that asks for restarts (rastrigin.ini) is refused under OpenAI-ES, which has no
+    spread to restart by, in one line naming the option."""
     start = time.monotonic()
     for path in READY:
         for algo in FLIPS:
@@ -57,6 +59,10 @@ def test_every_ready_file_runs_a_generation_under_every_es(tmp_path):
                 exp.with_algo({"maxmsteps": 1e-6}),
                 policy_opts={**exp.policy_opts, **{k: v for k, v in short.items()
                                                     if k in exp.policy_opts}})
+            if exp.algo_opts["restarts"] and algo == "OpenAI-ES":
+                with pytest.raises(ConfigError, match=r"\[ALGO\] restarts: OpenAI-ES cannot"):
+                    next(runner.evolve(exp, [1], folder / "run"))
+                continue
             outcome = next(runner.evolve(exp, [1], folder / "run"))
             assert outcome.status == "finished" and outcome.summary.generations == 1, (
                 path.name, algo)

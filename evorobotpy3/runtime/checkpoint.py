@@ -35,9 +35,9 @@ from ..strategies.strategy import StateError, Strategy
 from ..task import Task
 from . import runfiles
 
-__all__ = ["CHECKPOINT_FORMAT", "COUNTER", "FITNESS", "GENOME", "LOOP", "REAL", "ROW", "ROWS",
-           "Kind", "Member", "arrays", "identity", "initialise", "install", "loop_values",
-           "read", "restore", "settings_change"]
+__all__ = ["CHECKPOINT_FORMAT", "COUNTER", "COUNTERS", "FITNESS", "FLOATS", "GENOME", "LOOP",
+           "REAL", "ROW", "ROWS", "Kind", "Member", "arrays", "identity", "initialise",
+           "install", "loop_values", "read", "restore", "settings_change"]
 
 #: Version of the checkpoint layout; a checkpoint of another version is refused.
 CHECKPOINT_FORMAT = 1
@@ -110,7 +110,21 @@ def _row(value: np.ndarray, key: str) -> np.ndarray:
     return row.copy()
 
 
+def _counters(value: np.ndarray, key: str) -> list[int]:
+    """A list of counters: a 1-D int64 array of values >= 0."""
+    if value.dtype != np.int64 or value.ndim != 1:
+        raise StateError(key, f"a 1-D int64 array expected, found {value.dtype} of shape "
+                         f"{value.shape}")
+    if np.any(value < 0):
+        raise StateError(key, f"must be >= 0, found {int(value.min())}")
+    return [int(v) for v in value]
+
+
 COUNTER = Kind(np.int64, _counter)
+COUNTERS = Kind(lambda values: np.asarray(values, dtype=np.int64).reshape(-1), _counters)
+#: a list of float64 values (fitnesses: -inf allowed), saved as a 1-D array
+FLOATS = Kind(lambda values: np.asarray(values, dtype=np.float64).reshape(-1),
+              lambda value, key: [float(v) for v in _floats(value, key, 1)])
 REAL = Kind(np.float64, _real)
 FITNESS = Kind(np.float64, _fitness)
 #: a genome (parameters and suffix), or no values before the first valid evaluation
@@ -124,12 +138,15 @@ ROW = Kind(np.asarray, _row)
 class Member:
     """One member of the loop's state: saved as ``name`` from the loop's attribute ``attr``
     (default: the same name), written and read as ``kind``, worth ``initial()`` before the
-    first generation."""
+    first generation; an ``optional`` member is a list, in the file only when not empty."""
 
     name: str
     kind: Kind
     initial: Callable[[], Any]
     attr: str = ""
+    #: a member added after the first release: written only when it holds values (a run
+    #: that does not use it writes the same checkpoint as before), empty when absent
+    optional: bool = False
 
     @property
     def attribute(self) -> str:
@@ -150,6 +167,10 @@ LOOP: tuple[Member, ...] = (
     Member("norm_collected", COUNTER, int),             # ... and collected
     Member("invalid", COUNTER, int),                    # invalid episodes
     Member("elapsed", REAL, float, attr="elapsed_before"),  # wall time of earlier sessions
+    # restarts (IPOP): the generation each began after, and the current search's best
+    # fitness of each generation (the tolfun window)
+    Member("restart_gens", COUNTERS, list, optional=True),
+    Member("restart_history", FLOATS, list, optional=True),
 )
 
 
@@ -183,7 +204,8 @@ def arrays(seed: int, exp: Experiment, loop: Mapping[str, Any],
            task_state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Every member of the checkpoint, in file order (for :func:`runfiles.save_checkpoint`)."""
     out = identity(seed, exp)
-    out.update({m.name: m.kind.write(loop[m.name]) for m in LOOP})
+    out.update({m.name: m.kind.write(loop[m.name]) for m in LOOP
+                if not (m.optional and not len(loop[m.name]))})
     out.update({f"strategy.{k}": v for k, v in strategy_state.items()})
     out.update({f"task.{k}": v for k, v in task_state.items()})
     return out
@@ -203,7 +225,8 @@ def read(path: Path, seed: int, exp: Experiment) -> dict[str, np.ndarray]:
         raise ValueError(f"{path}: checkpoint format version {version}, this evorobotpy3 "
                          f"reads version {CHECKPOINT_FORMAT}; finish the run with the "
                          "version that wrote it, or start again with --force")
-    expected = [k for k in identity(seed, exp) if k != "format"] + [m.name for m in LOOP]
+    expected = [k for k in identity(seed, exp) if k != "format"] + [
+        m.name for m in LOOP if not m.optional]
     missing = [k for k in expected if k not in data]
     if missing:
         raise ValueError(f"{path}: incomplete checkpoint (no {', '.join(missing)}); "
@@ -219,23 +242,31 @@ def read(path: Path, seed: int, exp: Experiment) -> dict[str, np.ndarray]:
     return data
 
 
-def restore(path: Path, seed: int, exp: Experiment, strategy: Strategy, task: Task,
-            stat_interval: int) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def restore(path: Path, seed: int, exp: Experiment,
+            strategy_for: Callable[[Mapping[str, Any]], Strategy], task: Task,
+            stat_interval: int, max_restarts: int = 0
+            ) -> tuple[dict[str, Any], dict[str, np.ndarray], Strategy]:
     """Read the checkpoint at ``path`` (:func:`read`) and check everything in it: each
-    :data:`LOOP` member as its kind requires, the relations between them, the strategy's
-    counter against the generation count, the task's state against the task's own; then
-    load the strategy's state into ``strategy`` (which checks it too).  Returns the loop's
-    values (for :func:`install`) and the task's state; nothing changes when anything is
-    refused: ValueError, one line naming the file and the member."""
+    :data:`LOOP` member as its kind requires, the relations between them (at most
+    ``max_restarts`` restarts), the strategy's counter against the generations of its
+    search, the task's state against the task's own; then load the strategy's state into
+    ``strategy_for(loop values)``, the strategy of the search the run was in (which checks
+    it too).  Returns the loop's values (for :func:`install`), the task's state and that
+    strategy; nothing changes when anything is refused: ValueError, one line naming the
+    file and the member."""
     data = read(path, seed, exp)
     try:
-        values = {m.name: m.kind.read(data[m.name], m.name) for m in LOOP}
+        values = {m.name: m.kind.read(data[m.name], m.name) if m.name in data
+                  else m.initial() for m in LOOP}
         _check_relations(values, stat_interval, task.nparams + task.genome_suffix().size)
+        _check_restarts(values, max_restarts)
+        strategy = strategy_for(values)
         counter = strategy.tell_counter
         key = f"strategy.{counter}"
-        if counter and key in data and data[key].shape == () and int(data[key]) != values["gen"]:
+        searched = values["gen"] - (values["restart_gens"] or [0])[-1]
+        if counter and key in data and data[key].shape == () and int(data[key]) != searched:
             raise StateError(key, f"{int(data[key])} updates, the run counted "
-                             f"{values['gen']} generations")
+                             f"{searched} generations of this search")
         task_state = _task_state(data, task.get_state())
         try:
             strategy.load_state_dict({k[len("strategy."):]: v for k, v in data.items()
@@ -249,7 +280,23 @@ def restore(path: Path, seed: int, exp: Experiment, strategy: Strategy, task: Ta
     except (KeyError, ValueError, TypeError) as err:
         raise ValueError(f"{path}: checkpoint does not fit this experiment ({err}); "
                          "refusing to resume") from None
-    return values, task_state
+    return values, task_state, strategy
+
+
+def _check_restarts(values: Mapping[str, Any], max_restarts: int) -> None:
+    """Restarts: at most ``max_restarts``, at increasing generations within the run, and
+    a tolfun window of finite fitnesses or -inf."""
+    gens = values["restart_gens"]
+    if len(gens) > max_restarts:
+        raise StateError("restart_gens", f"{len(gens)} restarts, restarts = {max_restarts} "
+                         "allows fewer")
+    if gens and (gens[0] < 1 or any(b <= a for a, b in zip(gens, gens[1:], strict=False))
+                 or gens[-1] > values["gen"]):
+        raise StateError("restart_gens", f"{gens}: restarts begin after increasing "
+                         f"generations from 1 to the {values['gen']} done")
+    history = np.asarray(values["restart_history"])
+    if np.any(np.isnan(history) | (history == np.inf)):
+        raise StateError("restart_history", "NaN or +inf among the fitnesses")
 
 
 def _check_relations(values: Mapping[str, Any], stat_interval: int, genome_length: int) -> None:

@@ -39,6 +39,7 @@ from ..variants import variant_label
 from . import checkpoint, runfiles
 from .evaluation import Evaluator, StopRequested
 from .provenance import provenance
+from .restarts import RestartRule
 
 __all__ = ["MEMORY_STATE_COPIES", "NORM_EPISODE_SHARE", "Progress", "Run", "RunSummary",
            "available_memory", "check_memory", "hms", "step_budget"]
@@ -72,6 +73,8 @@ class Progress:
     elapsed: float
     invalid: int
     eta: float | None = None
+    #: set in the generation after which a restart began: its number, samplesize, rules
+    restart: tuple[int, int, tuple[str, ...]] | None = None
 
     def line(self) -> str:
         """evorobotpy's progress line (the fields of ``S<seed>.fit``), plus the elapsed time,
@@ -83,6 +86,9 @@ class Progress:
                 f"{format_row(row, self.budget)} elapsed {hms(self.elapsed)} eta {eta}")
         if self.invalid:
             text += f" invalid-episodes {self.invalid}"
+        if self.restart is not None:
+            number, lam, rules = self.restart
+            text += f" restart {number} ({', '.join(rules)}): samplesize {lam}"
         return text
 
 
@@ -134,22 +140,27 @@ def available_memory() -> int:
     return avail
 
 
-def check_memory(exp: Experiment, task: Task) -> None:
+def check_memory(exp: Experiment, task: Task, overrides: dict[str, Any] | None = None) -> None:
     """Refuse, before anything is allocated, a strategy whose state at the task's number of
     parameters does not fit in the memory available (ConfigError naming the file and the
-    option that sets the size, with what it would need)."""
+    option that sets the size, with what it would need).  ``overrides``: options of a
+    later search (restarts: its larger samplesize) in place of the file's."""
     d = int(task.nparams)
     cls = exp.strategy_cls
-    state = cls.state_nbytes(d, exp.strategy_opts)
-    candidates = 8 * d * cls.evaluations_per_generation(d, exp.strategy_opts)
+    opts = {**exp.strategy_opts, **(overrides or {})}
+    state = cls.state_nbytes(d, opts)
+    candidates = 8 * d * cls.evaluations_per_generation(d, opts)
     need = MEMORY_STATE_COPIES * state + candidates
     avail = available_memory()
     if need <= avail:
         return
-    shapes = cls.state_shapes(d, exp.strategy_opts)
+    shapes = cls.state_shapes(d, opts)
     big = max(shapes, key=lambda k: int(np.prod(shapes[k], dtype=object)), default="")
     what = f" (its largest, {big}, is {' x '.join(map(str, shapes[big]))})" if big else ""
     section, option = (getattr(task, "size_options", ()) or ((None, None),))[0]
+    if overrides:
+        section, option = "ALGO", "restarts"
+        what += f" at the last restart's samplesize {overrides['samplesize']}"
     raise ConfigError(f"{exp.algo} on {d} parameters would need about {_gb(need)} of memory: "
                       f"{MEMORY_STATE_COPIES} x its state of {_gb(state)}{what} plus "
                       f"{_gb(candidates)} of candidates; {_gb(avail)} are available",
@@ -188,6 +199,16 @@ class Run:
         self.budget = step_budget(exp)
         check_memory(exp, task)  # before the initial genome and the strategy are allocated
         self.strategy: Strategy = exp.build_strategy(task.initial_genome(seeds.init_seed(seed)))
+        self.restart_rule = RestartRule.from_options(exp.algo_opts)
+        if self.restart_rule.enabled:
+            self.restart_rule.check(self.strategy, exp.path)
+            #: λ of the first search, and the spread every search starts from (σ0)
+            self.lam0 = int(self.strategy.resolved["samplesize"])
+            self.spread0 = float(self.strategy.convergence()["spread"])
+            check_memory(exp, task, {"samplesize": self.restart_rule.population(
+                self.lam0, self.restart_rule.restarts)})
+            self.window = self.restart_rule.window(task.nparams, self.lam0)
+        self.restarted: tuple[int, int, tuple[str, ...]] | None = None
         checkpoint.initialise(self)  # gen, steps, bestfit, ...: the loop's state
         self.stat_interval = int(exp.algo_opts.get("statinterval", 1))
         self.resumed = False
@@ -216,14 +237,52 @@ class Run:
         format version, of another seed, written with other settings (the changed options
         are named) or holds a state this run cannot be in (see :func:`checkpoint.restore`);
         nothing changes then."""
-        values, task_state = checkpoint.restore(self.paths.checkpoint, self.seed, self.exp,
-                                                self.strategy, self.task, self.stat_interval)
+        values, task_state, strategy = checkpoint.restore(
+            self.paths.checkpoint, self.seed, self.exp, self._strategy_for, self.task,
+            self.stat_interval, self.restart_rule.restarts)
+        self.strategy = strategy
+        if self.restart_rule.enabled:
+            self.window = self.restart_rule.window(self.task.nparams,
+                                                   int(strategy.resolved["samplesize"]))
         checkpoint.install(self, values)
         if task_state:
             self.task.set_state(task_state)
         self.evaluator.set_task_state(self.task.get_state())
         self.resumed = True
         self.saved_gen = self.gen
+
+    def _strategy_for(self, values: dict[str, Any]) -> Strategy:
+        """The strategy of the search a checkpoint's loop ``values`` were in (fresh, its
+        state not loaded yet)."""
+        restart = len(values["restart_gens"])
+        return self._search(restart) if restart else self.strategy
+
+    def _search(self, restart: int) -> Strategy:
+        """A fresh strategy for restart ``restart`` >= 1: its own initial genome, the
+        population of that restart."""
+        x0 = self.task.initial_genome(seeds.restart_seed(self.seed, restart))
+        lam = self.restart_rule.population(self.lam0, restart)
+        return self.exp.build_strategy(x0, {"samplesize": lam})
+
+    def _after_generation(self, fitness: np.ndarray, bestsam: float) -> None:
+        """Restarts: record the generation's best fitness in the tolfun window and, when
+        the search has converged and restarts are left, begin the next search."""
+        rule = self.restart_rule
+        if len(self.restart_gens) >= rule.restarts:
+            return
+        self.restart_history.append(bestsam)
+        del self.restart_history[:-self.window]
+        met = rule.reasons(np.asarray(self.restart_history), fitness,
+                           self.strategy.convergence(), self.spread0, self.window)
+        if not met:
+            return
+        self.restart_gens.append(self.gen)
+        number = len(self.restart_gens)
+        self.strategy = self._search(number)
+        lam = int(self.strategy.resolved["samplesize"])
+        self.window = rule.window(self.task.nparams, lam)
+        self.restart_history = []
+        self.restarted = (number, lam, tuple(met))
 
     def estimated_file_bytes(self) -> int:
         """Disk space the run's files need at the end of the budget, with room for the
@@ -324,7 +383,18 @@ class Run:
             "fingerprint": self.exp.fingerprint(), "settings": self.exp.settings(),
             "ini": self.exp.path, "provenance": provenance(),
             "machines": _distinct([*self.earlier_machines, machine()]),
+            **self._restarts_record(),
         }
+
+    def _restarts_record(self) -> dict[str, Any]:
+        """runS.json's ``restarts`` (only with ``[ALGO] restarts``): after which
+        generation each began, with its samplesize."""
+        if not self.restart_rule.enabled:
+            return {}
+        rule = self.restart_rule
+        return {"restarts": [{"after_generation": g,
+                              "samplesize": rule.population(self.lam0, r)}
+                             for r, g in enumerate(self.restart_gens, start=1)]}
 
     # ----------------------------------------------------------------- the loop
     def run(self) -> RunSummary:
@@ -360,7 +430,8 @@ class Run:
                 self.progress(Progress(self.seed, self.gen, self.steps, self.budget,
                                        self.bestfit, self.bestgfit, float(last[BESTSAM]),
                                        float(last[AVGFIT]), float(last[WEIGHTSIZE]), elapsed,
-                                       self.invalid, eta))
+                                       self.invalid, eta, self.restarted))
+            self.restarted = None
             since = now - last_save
             due = (not self.saved_gen or since >= saveeach
                    or self.gen - self.saved_gen >= SAVE_EVERY_GENERATIONS
@@ -441,6 +512,8 @@ class Run:
                                   float(np.mean(np.abs(strategy.center)))])
         if self.gen % self.stat_interval == 0:
             self.stat.append(self.last_row)
+        if self.restart_rule.enabled:
+            self._after_generation(fitness, bestsam)
 
     def _finite_or_worst(self, results: list) -> np.ndarray:
         """Fitnesses of ``results``; an invalid one (flagged by the task, or NaN or

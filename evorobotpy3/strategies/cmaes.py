@@ -250,6 +250,13 @@ class CMAES(GaussianES):
                              f"{int(np.sum(~(diagonal > 0)))} of its {diagonal.size} "
                              "diagonal values are not")
 
+    def convergence(self) -> dict[str, float]:
+        """``spread`` = σ · max(√C_ii, |p_c,i|) (the TolX test of Auger and Hansen's IPOP);
+        ``condition`` = (max D / min D)², the condition number of C."""
+        scale = max(float(np.sqrt(np.max(np.diagonal(self.C)))), float(np.max(np.abs(self.pc))))
+        return {"spread": float(self.sigma) * scale,
+                "condition": float((np.max(self.D) / np.min(self.D)) ** 2)}
+
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         z = gaussian_directions(rng, self.lam, self.d)
         self.steps = (z * self.D) @ self.B.T          # rows B D z_j

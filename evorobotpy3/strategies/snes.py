@@ -75,6 +75,10 @@ class SNES(NaturalES):
         #: scratch space for the squared directions of tell (not state: rewritten each time)
         self._squares: np.ndarray | None = None
 
+    def convergence(self) -> dict[str, float]:
+        """``spread`` = max σ_i."""
+        return {"spread": float(np.max(self.sigma))}
+
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         s = gaussian_directions(rng, self.lam, self.d)
         return self._candidates(s, s, self.sigma)

@@ -485,6 +485,14 @@ class Strategy(ABC):
     def center(self) -> np.ndarray:
         """The current solution (centroid or best parent); its mean |θ| is 'weightsize'."""
 
+    def convergence(self) -> dict[str, float]:
+        """How far the search distribution has contracted, for the loop's restarts (IPOP,
+        :mod:`evorobotpy3.runtime.restarts`): ``spread``, the largest standard deviation
+        of one coordinate of the next candidates, and, for a strategy that adapts a full
+        covariance and knows its eigenvalues, ``condition``, its condition number.  Empty
+        (the default): the strategy cannot be restarted by that rule."""
+        return {}
+
     def state_dict(self) -> dict[str, np.ndarray]:
         """Every piece of mutable state, as numpy arrays (safe for ``np.savez``)."""
         return {name: np.array(getattr(self, name), copy=True) for name in self.state_fields}

@@ -117,6 +117,11 @@ class XNES(NaturalES):
     def _computed_options(self) -> dict[str, Any]:
         return {**super()._computed_options(), "eta_B": self.eta_B}
 
+    def convergence(self) -> dict[str, float]:
+        """``spread`` = σ · max_i ‖B_i‖ (coordinate i has standard deviation σ‖B_i‖)."""
+        return {"spread": float(self.sigma) * float(np.sqrt(np.max(np.einsum(
+            "ij,ij->i", self.B, self.B))))}
+
     def ask(self, rng: np.random.Generator) -> np.ndarray:
         s = gaussian_directions(rng, self.lam, self.d)
         self.steps = s @ self.B.T                         # rows B s_j

@@ -23,7 +23,8 @@ def _run(folder, exp):
 
 
 def test_the_declaration_is_the_file_layout(tmp_path):
-    """The members of a checkpoint are identity + LOOP + strategy + task, in that order."""
+    """The members of a checkpoint are identity + LOOP + strategy + task, in that order
+    (LOOP's optional members, the restarts', only when they hold values)."""
     exp = load_experiment(str(CORPUS / "base.ini"))
     run = _run(tmp_path, exp)
     run.generation()
@@ -31,7 +32,7 @@ def test_the_declaration_is_the_file_layout(tmp_path):
     with zipfile.ZipFile(run.paths.checkpoint) as archive:
         names = [info.filename[:-len(".npy")] for info in archive.infolist()]
     identity = list(checkpoint.identity(1, exp))
-    loop = [m.name for m in checkpoint.LOOP]
+    loop = [m.name for m in checkpoint.LOOP if not m.optional]
     strategy = [f"strategy.{k}" for k in run.strategy.state_fields]
     assert names == identity + loop + strategy
 

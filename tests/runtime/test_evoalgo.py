@@ -124,7 +124,7 @@ def test_run_files_formats(tmp_path):
     assert np.all(rows[:, 3] >= rows[:, 4])            # best of generation >= mean
     best = runfiles.load_array(out / "bestS1.npy")
     assert best.shape == (8,)
-    from environments.rosenbrock import rosenbrock
+    from environments.functions import rosenbrock
     assert -rosenbrock(best) == pytest.approx(rows[-1, 1], abs=1e-12)
     fit = (out / "S1.fit").read_text()
     assert fit.startswith("Seed 1 (100.0%) gen 200 msteps 0.004000 bestfit ")

@@ -497,3 +497,24 @@ def test_optimize_stops_by_its_rules_and_reports_the_best_so_far(name):
     maximising = make_seeded(name, 4)
     best = maximising.optimize(sphere, generations=3)
     assert best.f == max(sphere(x) for x in [best.x]) and maximising.stop(target=best.f)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_convergence_is_a_pure_measure_of_the_distribution(name):
+    """``convergence()`` (what the loop's restarts read): finite non-negative values, no
+    change to the state or to the next ask; ``spread`` starts at the initial step size
+    of a Gaussian ES and shrinks with it, the others give none (no restarts)."""
+    es = make(name)
+    measures = es.convergence()
+    if name in ("CMA-ES", "sNES", "xNES"):
+        assert measures["spread"] == pytest.approx(es.opts["sigma0"])
+    else:
+        assert measures == {}
+    run(es, 5)
+    before = es.state_dict()
+    measures = es.convergence()
+    assert all(np.isfinite(v) and v >= 0 for v in measures.values())
+    after = es.state_dict()
+    assert all(np.array_equal(before[k], after[k]) for k in before)
+    if "condition" in measures:
+        assert measures["condition"] >= 1.0

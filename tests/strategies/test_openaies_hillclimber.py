@@ -7,7 +7,7 @@ import io
 import numpy as np
 import pytest
 
-from environments.rosenbrock import rosenbrock
+from environments.functions import rosenbrock
 from evorobotpy3.registry import get_strategy
 from evorobotpy3.seeds import sampling_rng
 from evorobotpy3.strategies.hillclimber import HillClimber

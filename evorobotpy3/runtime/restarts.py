@@ -1,0 +1,93 @@
+"""Restarts with an increasing population (IPOP), an option of the generation loop.
+
+Auger and Hansen (CEC 2005) restart CMA-ES whenever it has converged, from a new initial
+point and with the population multiplied by 2, until the budget is spent; a larger
+population smooths a multimodal landscape (Rastrigin) at the price of slower progress.
+Here it is a rule of the loop, so it serves every strategy with a population size and a
+measure of its spread (:meth:`Strategy.convergence`): CMA-ES, sNES and xNES.
+
+The search of restart r (0 = the first one) starts at the task's initial genome drawn
+from :func:`evorobotpy3.seeds.restart_seed` (r ≥ 1; the run's own initial genome for
+r = 0) with ``samplesize`` λ_r = round(λ_0 · popfactor^r), the other options as given.  It
+has converged, after a generation, when
+
+* ``tolfun``: the best fitness of each of its last 10 + ⌈30 d / λ_r⌉ generations and every
+  finite fitness of the latest lie within ``tolfun`` (the window must be full);
+* ``tolx``: its ``spread`` has fallen below ``tolx`` times its spread at the start (σ0 for
+  each of the three); or
+* ``condition``: the covariance's condition number exceeds :data:`MAX_CONDITION` (CMA-ES).
+
+A.&H.'s NoEffectAxis and NoEffectCoord rules are not used: tolx and the condition limit
+end the same degenerate searches a few generations later.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..options import ConfigError
+from ..strategies.strategy import Strategy
+
+__all__ = ["MAX_CONDITION", "RestartRule"]
+
+#: A covariance matrix with a larger condition number ends the search (A.&H.'s 1e14).
+MAX_CONDITION = 1e14
+
+
+@dataclass(frozen=True)
+class RestartRule:
+    """The ``restarts``, ``popfactor``, ``tolfun`` and ``tolx`` options of ``[ALGO]``."""
+
+    restarts: int = 0
+    popfactor: float = 2.0
+    tolfun: float = 1e-12
+    tolx: float = 1e-12
+
+    @classmethod
+    def from_options(cls, algo_opts: Mapping[str, Any]) -> RestartRule:
+        return cls(int(algo_opts.get("restarts", 0)), float(algo_opts.get("popfactor", 2.0)),
+                   float(algo_opts.get("tolfun", 1e-12)), float(algo_opts.get("tolx", 1e-12)))
+
+    @property
+    def enabled(self) -> bool:
+        return self.restarts > 0
+
+    def check(self, strategy: Strategy, path: str | None = None) -> None:
+        """ConfigError unless ``strategy`` (the first search) can be restarted: it has a
+        ``samplesize`` option and measures its spread."""
+        if "samplesize" not in strategy.opts or "spread" not in strategy.convergence():
+            raise ConfigError(f"{strategy.name} cannot be restarted (it has no population "
+                              "size or no measure of its spread); restarts work with "
+                              "CMA-ES, sNES and xNES; allowed for this algorithm: 0",
+                              path, "ALGO", "restarts")
+
+    def population(self, lam0: int, restart: int) -> int:
+        """λ of restart ``restart`` (0 = the first search, λ_0)."""
+        return max(2, int(round(lam0 * self.popfactor ** restart)))
+
+    @staticmethod
+    def window(d: int, lam: int) -> int:
+        """Generations of best fitnesses the ``tolfun`` test looks back on."""
+        return 10 + math.ceil(30 * d / lam)
+
+    def reasons(self, history: np.ndarray, fitness: np.ndarray, convergence: Mapping[str, float],
+                spread0: float, window: int) -> list[str]:
+        """The rules the search meets after a generation (empty: go on).  ``history``
+        holds its best fitness of each generation so far (the latest last), ``fitness``
+        the latest generation's, ``spread0`` its spread at the start."""
+        met = []
+        if len(history) >= window:
+            values = np.concatenate([history[-window:], fitness])
+            values = values[np.isfinite(values)]
+            if values.size and float(np.ptp(values)) <= self.tolfun:
+                met.append("tolfun")
+        if convergence.get("spread", math.inf) < self.tolx * spread0:
+            met.append("tolx")
+        if convergence.get("condition", 0.0) > MAX_CONDITION:
+            met.append("condition")
+        return met
