@@ -119,6 +119,14 @@ def test_ipop_restarts_from_new_genomes_with_doubled_populations(tmp_path):
     assert np.all(np.abs(x0) <= 5.0)
 
 
+@pytest.mark.parametrize("algo", ["sNES", "xNES"])
+def test_the_natural_es_restart_too(tmp_path, algo):
+    exp = _exp(tmp_path, algo=algo, restarts="restarts = 3\nrates = textbook")
+    run = _run(exp, tmp_path / "o")
+    assert len(run.restart_gens) >= 1
+    assert run.strategy.lam == 8 * 2 ** len(run.restart_gens)   # λ0 = 4 + ⌊3 ln 4⌋
+
+
 def test_ipop_finds_the_rastrigin_optimum_where_one_search_does_not(tmp_path):
     plain = _run(_exp(tmp_path, budget=0.05, restarts="restarts = 0", name="p.ini"),
                  tmp_path / "plain")
