@@ -210,8 +210,7 @@ def timers_at(d: int, peers: dict[str, str | None], quick: bool) -> dict[str, Ti
     --quick: it is slow)."""
     out: dict[str, Timer] = {}
     if d <= MATRIX_D_MAX:
-        if peers["cma"]:
-            out["pycma"] = time_pycma
+        out["pycma"] = time_pycma   # required: main() stops without cma
         out["cmaes"] = time_ours(CMAES, {})
         out["xnes"] = time_ours(XNES, {})
         if peers["evosax"] and d <= (QUICK_DIMS[0] if quick else EVOSAX_XNES_D_MAX):
@@ -294,8 +293,6 @@ def main() -> None:
     peers = peers_available()
     if peers["evosax"] is None:
         print(f"evosax peers skipped (not installed): {EVOSAX_HINT}", flush=True)
-    if peers["cma"] is None:
-        print("pycma peer skipped (not installed): pip install cma", flush=True)
     warnings.filterwarnings("ignore")
     results: dict[str, dict[str, Any]] = {}
     with threadpool_limits(1):
