@@ -380,7 +380,16 @@ def sort_algo_values(strategy_cls: type[Strategy], given: Mapping[str, Any], pat
         raise ConfigError(f"{len(refused)} options cannot apply to {strategy_cls.name}: "
                           + "; ".join(f"{err.option}: {err.message}" for err in refused),
                           path, "ALGO", ", ".join(str(err.option) for err in refused))
+    if opts["restarts"] and not strategy_cls.restartable():
+        raise ConfigError(not_restartable(strategy_cls.name), path, "ALGO", "restarts")
     return opts, unused
+
+
+def not_restartable(algo: str) -> str:
+    """Why ``restarts > 0`` is refused for ``algo`` (see :meth:`Strategy.restartable`)."""
+    return (f"{algo} cannot be restarted (it has no population size or no measure of its "
+            "spread); restarts work with CMA-ES, sNES and xNES; allowed for this "
+            "algorithm: 0")
 
 
 def _read(path: Path) -> configparser.ConfigParser:

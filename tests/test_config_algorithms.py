@@ -50,6 +50,10 @@ def test_every_ready_file_runs_a_generation_under_every_es(tmp_path):
         for algo in FLIPS:
             folder = tmp_path / f"{path.stem}-{algo}"
             folder.mkdir()
+            if "restarts = " in path.read_text() and algo == "OpenAI-ES":
+                with pytest.raises(ConfigError, match=r"\[ALGO\] restarts: OpenAI-ES cannot"):
+                    load_experiment(str(flipped(path, algo, folder)))
+                continue
             exp = load_experiment(str(flipped(path, algo, folder)))
             assert exp.algo == algo
             assert not set(exp.unused_opts) & {o.name for o in exp.strategy_cls.options}
@@ -59,10 +63,6 @@ def test_every_ready_file_runs_a_generation_under_every_es(tmp_path):
                 exp.with_algo({"maxmsteps": 1e-6}),
                 policy_opts={**exp.policy_opts, **{k: v for k, v in short.items()
                                                     if k in exp.policy_opts}})
-            if exp.algo_opts["restarts"] and algo == "OpenAI-ES":
-                with pytest.raises(ConfigError, match=r"\[ALGO\] restarts: OpenAI-ES cannot"):
-                    next(runner.evolve(exp, [1], folder / "run"))
-                continue
             outcome = next(runner.evolve(exp, [1], folder / "run"))
             assert outcome.status == "finished" and outcome.summary.generations == 1, (
                 path.name, algo)

@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config import not_restartable
 from ..options import ConfigError
 from ..strategies.strategy import Strategy
 
@@ -59,12 +60,10 @@ class RestartRule:
 
     def check(self, strategy: Strategy, path: str | None = None) -> None:
         """ConfigError unless ``strategy`` (the first search) can be restarted: it has a
-        ``samplesize`` option and measures its spread."""
-        if "samplesize" not in strategy.opts or "spread" not in strategy.convergence():
-            raise ConfigError(f"{strategy.name} cannot be restarted (it has no population "
-                              "size or no measure of its spread); restarts work with "
-                              "CMA-ES, sNES and xNES; allowed for this algorithm: 0",
-                              path, "ALGO", "restarts")
+        ``samplesize`` option and measures its spread (loading a file checks the class
+        already; this catches an experiment built by hand)."""
+        if not strategy.restartable() or "spread" not in strategy.convergence():
+            raise ConfigError(not_restartable(strategy.name), path, "ALGO", "restarts")
 
     def population(self, lam0: int, restart: int) -> int:
         """λ of restart ``restart`` (0 = the first search, λ_0)."""

@@ -485,6 +485,14 @@ class Strategy(ABC):
     def center(self) -> np.ndarray:
         """The current solution (centroid or best parent); its mean |θ| is 'weightsize'."""
 
+    @classmethod
+    def restartable(cls) -> bool:
+        """Whether the loop's restarts (``[ALGO] restarts``) can apply: the strategy has a
+        ``samplesize`` option (the population a restart enlarges) and measures its
+        ``spread`` (:meth:`convergence`)."""
+        return (cls.convergence is not Strategy.convergence
+                and any(opt.name == "samplesize" for opt in cls.options))
+
     def convergence(self) -> dict[str, float]:
         """How far the search distribution has contracted, for the loop's restarts (IPOP,
         :mod:`evorobotpy3.runtime.restarts`): ``spread``, the largest standard deviation

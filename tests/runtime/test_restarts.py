@@ -164,11 +164,30 @@ def test_without_restarts_the_files_and_the_checkpoint_are_those_of_before(tmp_p
 
 @pytest.mark.parametrize("algo", ["hillclimber", "OpenAI-ES"])
 def test_strategies_without_a_spread_refuse_restarts_naming_the_option(tmp_path, algo):
-    exp = _exp(tmp_path, algo=algo, restarts="restarts = 1")
     with pytest.raises(ConfigError) as err:
-        Run(exp, exp.build_task(), 1, tmp_path / "o", SerialEvaluator(exp.build_task()))
+        _exp(tmp_path, algo=algo, restarts="restarts = 1")
     text = str(err.value)
-    assert "[ALGO]" in text and "restarts" in text and "CMA-ES, sNES and xNES" in text
+    assert "[ALGO] restarts" in text and "CMA-ES, sNES and xNES" in text and "r.ini" in text
+    # the variant grid refuses it before any run, like the file
+    exp = _exp(tmp_path)
+    with pytest.raises(ConfigError, match=rf"\[ALGO\] restarts: {algo} cannot"):
+        exp.with_algo({}, algo)
+
+
+def test_a_strategy_of_a_hand_built_experiment_is_checked_by_the_loop(tmp_path):
+    import dataclasses
+
+    from evorobotpy3.registry import get_strategy
+
+    exp = _exp(tmp_path)
+    hill = dataclasses.replace(exp, algo="hillclimber", strategy_cls=get_strategy("hillclimber"),
+                               algo_opts={**exp.algo_opts, "symmetric": 0})
+    hill = dataclasses.replace(hill, algo_opts={k: v for k, v in hill.algo_opts.items()
+                                                if k in {"maxmsteps", "statinterval",
+                                                         "saveeach", "restarts", "popfactor",
+                                                         "tolfun", "tolx"}})
+    with pytest.raises(ConfigError, match="restarts"):
+        Run(hill, hill.build_task(), 1, tmp_path / "o", SerialEvaluator(hill.build_task()))
 
 
 def test_the_memory_of_the_last_restart_is_checked_before_the_run(tmp_path):
