@@ -64,14 +64,24 @@ class MadeCases:
         return listed ^ self.covered
 
 
-def load_script(name: str):
-    """``bin/<name>`` as a module, so that its ``main(argv)`` runs in this process."""
+def _load_module(path: Path, module_name: str):
+    """The Python file at ``path`` imported as ``module_name``."""
     import importlib.util
 
-    spec = importlib.util.spec_from_file_location(Path(name).stem + "_cli", BIN / name)
+    spec = importlib.util.spec_from_file_location(module_name, path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def load_script(name: str):
+    """``bin/<name>`` as a module, so that its ``main(argv)`` runs in this process."""
+    return _load_module(BIN / name, Path(name).stem + "_cli")
+
+
+def load_bench(name: str):
+    """``bench/<name>`` as a module, so that a test calls its functions."""
+    return _load_module(ROOT / "bench" / name, "bench_" + Path(name).stem)
 
 
 def run_script(script: str | Path, *args: object, cwd: Path | None = None,

@@ -3,21 +3,15 @@ move the same bodies, and parity figures from real rollouts."""
 
 from __future__ import annotations
 
-import importlib.util
-
 import pytest
-from helpers import ROOT
+from helpers import load_bench
 
 pytest.importorskip("pybullet")
 
 
 @pytest.fixture(scope="module")
 def bench():
-    spec = importlib.util.spec_from_file_location("bench_locomotion",
-                                                  ROOT / "bench" / "locomotion_env.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_bench("locomotion_env.py")
 
 
 def test_a_generation_round_times_the_physics_inside_the_real_loop(bench):

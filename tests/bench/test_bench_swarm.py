@@ -2,20 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import numpy as np
 import pytest
-from helpers import ROOT
+from helpers import ROOT, load_bench
 
 pytest.importorskip("xdisc.core")
 
 
 def bench():
-    spec = importlib.util.spec_from_file_location("bench_swarm", ROOT / "bench" / "swarm.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_bench("swarm.py")
 
 
 def test_worker_runs_the_episodes_of_its_own_xdisc():

@@ -6,20 +6,14 @@ no timing is involved."""
 
 from __future__ import annotations
 
-import importlib.util
-
 import pytest
-from helpers import ROOT
+from helpers import load_bench
 
 pytest.importorskip("cma")
 
 
 def bench():
-    spec = importlib.util.spec_from_file_location("cma_vs_pycma", ROOT / "bench" /
-                                                  "cma_vs_pycma.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_bench("cma_vs_pycma.py")
 
 
 def test_quick_problems_meet_the_claims():

@@ -5,20 +5,14 @@ spread of a few seeds.  Evaluation counts of seeded runs: no timing is involved.
 
 from __future__ import annotations
 
-import importlib.util
-
 import pytest
-from helpers import ROOT
+from helpers import load_bench
 
 pytest.importorskip("cma")
 
 
 def bench():
-    spec = importlib.util.spec_from_file_location("ipop_rastrigin", ROOT / "bench" /
-                                                  "ipop_rastrigin.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_bench("ipop_rastrigin.py")
 
 
 def test_restarts_reach_the_rastrigin_optimum_as_pycmas_ipop():
