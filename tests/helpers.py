@@ -160,3 +160,21 @@ def line_after_banner(stream) -> str:
         while line.startswith("  "):
             line = stream.readline()
     return line
+
+
+def closest_pair(poses: np.ndarray) -> float:
+    """The smallest distance (mm) between the centres of two robots of ``poses`` (n × 3)."""
+    p = np.asarray(poses)[:, :2]
+    d = np.hypot(*(p[:, None, :] - p[None, :, :]).transpose(2, 0, 1))
+    return float(d[np.triu_indices(len(p), 1)].min())
+
+
+def assert_aggregation_start(sim) -> None:
+    """The aggregation placement both simulation modes share: the nest its radius + 200 mm
+    inside the walls, every robot 200 mm inside them, 500 mm from the nest's centre and
+    200 mm from the others."""
+    p, (nx, ny, nr) = sim.poses, sim.nest
+    assert nr + 200 <= nx <= 5000 - nr - 200 and nr + 200 <= ny <= 5000 - nr - 200
+    assert np.all((p[:, :2] >= 200) & (p[:, :2] <= 4800))
+    assert np.all(np.hypot(p[:, 0] - nx, p[:, 1] - ny) >= 500)
+    assert closest_pair(p) >= 200

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 import pytest
+from helpers import assert_aggregation_start, closest_pair
 
 from xdisc import RADIUS, Simulator, net_layout
 
@@ -170,24 +171,17 @@ def test_placement_rules():
     assert r == 360.06577808748216
     for seed in range(40):
         agg.reset(seed)
-        p, (nx, ny, _) = agg.poses, agg.nest
-        assert r + 200 <= nx <= 5000 - r - 200 and r + 200 <= ny <= 5000 - r - 200
-        assert np.all((p[:, :2] >= 200) & (p[:, :2] <= 4800))
-        assert np.all(np.hypot(p[:, 0] - nx, p[:, 1] - ny) >= 500)
-        d = np.hypot(*(p[:, None, :2] - p[None, :, :2]).transpose(2, 0, 1))
-        assert d[np.triu_indices(10, 1)].min() >= 200
+        assert agg.nest[2] == r
+        assert_aggregation_start(agg)
         forage.reset(seed)
         p, (nx, ny, nr) = forage.poses, forage.nest
         assert nr == 400.0 and 1000 <= nx <= 4000 and 1000 <= ny <= 4000
         assert np.all(np.abs(p[:, 0] - nx) <= 500) and np.all(np.abs(p[:, 1] - ny) <= 500)
-        d = np.hypot(*(p[:, None, :2] - p[None, :, :2]).transpose(2, 0, 1))
-        assert d[np.triu_indices(10, 1)].min() >= 175
+        assert closest_pair(p) >= 175
     # after 100 draws the last one is kept, overlapping or not
     crowd = Simulator("foraging", nrobots=60, simulation="reference")
     crowd.reset(3)
-    p = crowd.poses
-    d = np.hypot(*(p[:, None, :2] - p[None, :, :2]).transpose(2, 0, 1))
-    assert d[np.triu_indices(60, 1)].min() < 175
+    assert closest_pair(crowd.poses) < 175
     # the same seed, the same episode; the generator is GSL's taus2: the low 32 bits count
     agg.reset(7)
     first = agg.poses

@@ -9,6 +9,7 @@ from functools import partial
 
 import numpy as np
 import pytest
+from helpers import assert_aggregation_start, closest_pair
 
 import xdisc
 from xdisc import RADIUS
@@ -345,24 +346,16 @@ def test_placement_rules():
     forage = Simulator("foraging", nrobots=10)
     for seed in range(20):
         agg.reset(seed)
-        p, (nx, ny, nr) = agg.poses, agg.nest
-        assert nr == pytest.approx(R * (1 + 1 / math.sin(math.pi / 10)))
-        assert nr + 200 <= nx <= 5000 - nr - 200 and nr + 200 <= ny <= 5000 - nr - 200
-        assert np.all((p[:, :2] >= 200) & (p[:, :2] <= 4800))
-        assert np.all(np.hypot(p[:, 0] - nx, p[:, 1] - ny) >= 500)
-        d = np.hypot(*(p[:, None, :2] - p[None, :, :2]).transpose(2, 0, 1))
-        assert d[np.triu_indices(10, 1)].min() >= 200
+        assert agg.nest[2] == pytest.approx(R * (1 + 1 / math.sin(math.pi / 10)))
+        assert_aggregation_start(agg)
         forage.reset(seed)
-        p, (nx, ny, nr) = forage.poses, forage.nest
+        nx, ny, nr = forage.nest
         assert nr == 400 and 1000 <= nx <= 4000 and 1000 <= ny <= 4000
         assert forage.in_nest.all()
-        d = np.hypot(*(p[:, None, :2] - p[None, :, :2]).transpose(2, 0, 1))
-        assert d[np.triu_indices(10, 1)].min() >= 175
+        assert closest_pair(forage.poses) >= 175
     big = Simulator("foraging", nrobots=40)
     big.reset(3)
-    p = big.poses
-    d = np.hypot(*(p[:, None, :2] - p[None, :, :2]).transpose(2, 0, 1))
-    assert d[np.triu_indices(40, 1)].min() >= 175      # the start disc grows, no overlaps
+    assert closest_pair(big.poses) >= 175      # the start disc grows, no overlaps
 
 
 # ---------------------------------------------------------------- foraging bookkeeping
