@@ -286,8 +286,16 @@ class Run:
 
     def estimated_file_bytes(self) -> int:
         """Disk space the run's files need at the end of the budget, with room for the
-        temporary copy of each atomic write (checked before the run starts)."""
+        temporary copy of each atomic write (checked before the run starts; with restarts,
+        the strategy's state at the last restart's population, and a full tolfun window)."""
         state = sum(np.asarray(v).nbytes for v in self._checkpoint_arrays(0.0).values())
+        rule = self.restart_rule
+        if rule.enabled:
+            cls, d = self.exp.strategy_cls, self.task.nparams
+            last = {**self.exp.strategy_opts,
+                    "samplesize": rule.population(self.lam0, rule.restarts)}
+            state += (cls.state_nbytes(d, last) - cls.state_nbytes(d, self.exp.strategy_opts)
+                      + 8 * (rule.window(d, self.lam0) + rule.restarts))
         per_gen = self.strategy.evaluations_per_generation(self.task.nparams,
                                                            self.exp.strategy_opts)
         # episodes are assumed to last a tenth of their maximum on average (early robots fall)

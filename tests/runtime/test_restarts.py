@@ -197,6 +197,18 @@ def test_the_memory_of_the_last_restart_is_checked_before_the_run(tmp_path):
     assert "restarts" in str(err.value) and "samplesize" in str(err.value)
 
 
+def test_the_disk_estimate_counts_the_last_restarts_state(tmp_path):
+    folder = tmp_path / "o"
+    none = Run(_exp(tmp_path, restarts="", name="n.ini"), _exp(tmp_path).build_task(), 1,
+               folder, SerialEvaluator(_exp(tmp_path).build_task()))
+    exp = _exp(tmp_path, restarts="restarts = 6")
+    six = Run(exp, exp.build_task(), 1, folder, SerialEvaluator(exp.build_task()))
+    lam_last = 8 * 2 ** 6
+    # CMA-ES keeps two λ × d arrays (directions and steps), and the estimate doubles state
+    assert six.estimated_file_bytes() - none.estimated_file_bytes() >= 2 * 2 * 8 * (
+        lam_last - 8) * 4
+
+
 def test_a_checkpoint_with_impossible_restarts_is_refused_naming_the_member(tmp_path):
     exp = _exp(tmp_path)
     folder = tmp_path / "o"
