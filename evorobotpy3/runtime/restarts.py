@@ -34,10 +34,12 @@ from ..config import not_restartable
 from ..options import ConfigError
 from ..strategies.strategy import Strategy
 
-__all__ = ["MAX_CONDITION", "RestartRule"]
+__all__ = ["MAX_CONDITION", "MAX_POPULATION", "RestartRule"]
 
 #: A covariance matrix with a larger condition number ends the search (A.&H.'s 1e14).
 MAX_CONDITION = 1e14
+#: The largest population :meth:`RestartRule.population` gives (far beyond any memory).
+MAX_POPULATION = 2.0**62
 
 
 @dataclass(frozen=True)
@@ -66,8 +68,13 @@ class RestartRule:
             raise ConfigError(not_restartable(strategy.name), path, "ALGO", "restarts")
 
     def population(self, lam0: int, restart: int) -> int:
-        """λ of restart ``restart`` (0 = the first search, λ_0)."""
-        return max(2, int(round(lam0 * self.popfactor ** restart)))
+        """λ of restart ``restart`` (0 = the first search, λ_0); a population beyond any
+        memory saturates at 2^62, which the memory check before the run refuses."""
+        try:
+            lam = lam0 * self.popfactor ** restart
+        except OverflowError:
+            lam = math.inf
+        return max(2, int(round(min(lam, MAX_POPULATION))))
 
     @staticmethod
     def window(d: int, lam: int) -> int:

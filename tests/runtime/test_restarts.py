@@ -190,8 +190,9 @@ def test_a_strategy_of_a_hand_built_experiment_is_checked_by_the_loop(tmp_path):
         Run(hill, hill.build_task(), 1, tmp_path / "o", SerialEvaluator(hill.build_task()))
 
 
-def test_the_memory_of_the_last_restart_is_checked_before_the_run(tmp_path):
-    exp = _exp(tmp_path, restarts="restarts = 40")
+@pytest.mark.parametrize("restarts", [40, 5000])
+def test_the_memory_of_the_last_restart_is_checked_before_the_run(tmp_path, restarts):
+    exp = _exp(tmp_path, restarts=f"restarts = {restarts}")
     with pytest.raises(ConfigError) as err:
         Run(exp, exp.build_task(), 1, tmp_path / "o", SerialEvaluator(exp.build_task()))
     assert "restarts" in str(err.value) and "samplesize" in str(err.value)
