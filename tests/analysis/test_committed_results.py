@@ -18,6 +18,10 @@ STUDIES = {     # committed compare/ folder: (run folders, extra compare.py argu
     "swarm_cmaes/compare_tenth": (["swarm_cmaes/runs_tenth/foraging"], []),
     "swarm_reference/compare": (["swarm_reference/runs/aggregation"], []),
     "halfcheetah/compare": (["halfcheetah/runs/halfcheetah"], []),
+    "halfcheetah/compare_cmaes": (["halfcheetah/runs/halfcheetah/CMA-ES",
+                                   "halfcheetah/runs/halfcheetah/CMA-ES_s"], []),
+    "halfcheetah/compare_snes": (["halfcheetah/runs/halfcheetah/sNES",
+                                  "halfcheetah/runs/halfcheetah/sNES_s"], []),
 }
 TABLES = ("tables.md", "tables.tex", "performance.csv", "performance_inrun.csv",
           "param_size.csv", "runtime.csv", "spearman.csv", "pairwise_vs_base.csv",
@@ -35,7 +39,9 @@ READMES = {
                                "swarm_cmaes/runs_tenth/foraging"], []),
     "swarm_reference/README.md": (["swarm_reference/compare", "swarm_reference/transfer"],
                                   ["swarm_reference/runs/aggregation"], []),
-    "halfcheetah/README.md": (["halfcheetah/compare"], ["halfcheetah/runs/halfcheetah"], []),
+    "halfcheetah/README.md": (["halfcheetah/compare", "halfcheetah/compare_cmaes",
+                               "halfcheetah/compare_snes"], ["halfcheetah/runs/halfcheetah"],
+                              []),
 }
 
 #: Numbers a README may state that define its task rather than measure it (each one in
