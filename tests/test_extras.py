@@ -56,7 +56,7 @@ def test_missing_message_names_the_package_and_the_extra(monkeypatch):
 
 
 #: bench → the optional module it needs (and so the one a test hides from it)
-BENCH_NEEDS = {"cma_vs_pycma.py": "cma", "es_update.py": "cma",
+BENCH_NEEDS = {"cma_vs_pycma.py": "cma", "es_update.py": "cma", "ipop_rastrigin.py": "cma",
                "locomotion_env.py": "pybullet_envs_gymnasium", "parallel.py": "mpi4py"}
 
 
