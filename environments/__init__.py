@@ -4,9 +4,9 @@ Importing this package registers every task with :mod:`evorobotpy3.registry`, by
 points (the test functions ``rosenbrock`` and ``rastrigin`` are imported when first looked
 up), and registers the Gymnasium ids under the ``evorobotpy3/`` namespace (PyBullet
 locomotion, the swarms), as Gymnasium's own ``gym.make("environments:evorobotpy3/…")``
-expects of the module it imports.  A module
-whose optional dependency is missing (PyBullet, xdisc, Gymnasium) is skipped; the registry
-names it, in one line, when a name it would provide is asked for.
+expects of the module it imports.  A module whose optional dependency is missing
+(PyBullet, xdisc, Gymnasium) is skipped; the registry names it, in one line, when a name it
+would provide is asked for.
 """
 
 from __future__ import annotations

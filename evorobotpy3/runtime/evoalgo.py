@@ -207,7 +207,6 @@ class Run:
             self.spread0 = float(self.strategy.convergence()["spread"])
             check_memory(exp, task, {"samplesize": self.restart_rule.population(
                 self.lam0, self.restart_rule.restarts)})
-            self.window = self.restart_rule.window(task.nparams, self.lam0)
         self.restarted: tuple[int, int, tuple[str, ...]] | None = None
         checkpoint.initialise(self)  # gen, steps, bestfit, ...: the loop's state
         self.stat_interval = int(exp.algo_opts.get("statinterval", 1))
@@ -241,9 +240,6 @@ class Run:
             self.paths.checkpoint, self.seed, self.exp, self._strategy_for, self.task,
             self.stat_interval, self.restart_rule.restarts)
         self.strategy = strategy
-        if self.restart_rule.enabled:
-            self.window = self.restart_rule.window(self.task.nparams,
-                                                   int(strategy.resolved["samplesize"]))
         checkpoint.install(self, values)
         if task_state:
             self.task.set_state(task_state)
@@ -270,19 +266,19 @@ class Run:
         rule = self.restart_rule
         if len(self.restart_gens) >= rule.restarts:
             return
+        # the window of the current search, from its population
+        window = rule.window(self.task.nparams, int(self.strategy.resolved["samplesize"]))
         self.restart_history.append(bestsam)
-        del self.restart_history[:-self.window]
+        del self.restart_history[:-window]
         met = rule.reasons(np.asarray(self.restart_history), fitness,
-                           self.strategy.convergence(), self.spread0, self.window)
+                           self.strategy.convergence(), self.spread0, window)
         if not met:
             return
         self.restart_gens.append(self.gen)
         number = len(self.restart_gens)
         self.strategy = self._search(number)
-        lam = int(self.strategy.resolved["samplesize"])
-        self.window = rule.window(self.task.nparams, lam)
         self.restart_history = []
-        self.restarted = (number, lam, tuple(met))
+        self.restarted = (number, rule.population(self.lam0, number), tuple(met))
 
     def estimated_file_bytes(self) -> int:
         """Disk space the run's files need at the end of the budget, with room for the

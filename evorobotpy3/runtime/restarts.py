@@ -30,7 +30,7 @@ from typing import Any
 
 import numpy as np
 
-from ..config import not_restartable
+from ..config import LOOP_OPTIONS, not_restartable
 from ..options import ConfigError
 from ..strategies.strategy import Strategy
 
@@ -42,19 +42,26 @@ MAX_CONDITION = 1e14
 MAX_POPULATION = 2.0**62
 
 
+#: The declared default of each option of the rule (config.LOOP_OPTIONS).
+_DEFAULTS = {opt.name: opt.default for opt in LOOP_OPTIONS}
+
+
 @dataclass(frozen=True)
 class RestartRule:
-    """The ``restarts``, ``popfactor``, ``tolfun`` and ``tolx`` options of ``[ALGO]``."""
+    """The ``restarts``, ``popfactor``, ``tolfun`` and ``tolx`` options of ``[ALGO]``
+    (defaults: the options' declared ones)."""
 
-    restarts: int = 0
-    popfactor: float = 2.0
-    tolfun: float = 1e-12
-    tolx: float = 1e-12
+    restarts: int = _DEFAULTS["restarts"]
+    popfactor: float = _DEFAULTS["popfactor"]
+    tolfun: float = _DEFAULTS["tolfun"]
+    tolx: float = _DEFAULTS["tolx"]
 
     @classmethod
     def from_options(cls, algo_opts: Mapping[str, Any]) -> RestartRule:
-        return cls(int(algo_opts.get("restarts", 0)), float(algo_opts.get("popfactor", 2.0)),
-                   float(algo_opts.get("tolfun", 1e-12)), float(algo_opts.get("tolx", 1e-12)))
+        """The rule of resolved ``[ALGO]`` values (an option missing takes its default)."""
+        given = {**_DEFAULTS, **algo_opts}
+        return cls(int(given["restarts"]), float(given["popfactor"]), float(given["tolfun"]),
+                   float(given["tolx"]))
 
     @property
     def enabled(self) -> bool:
